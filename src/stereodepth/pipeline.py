@@ -10,6 +10,7 @@ optimizer. Its configuration round-trips through TOML::
     [cost]
     method = "census"
     window = [9, 7]
+    out_of_view = 0.75  # optional: a neutral cost for disparities whose match leaves the image (cost.out_of_view)
 
     [aggregation]
     method = "none"
@@ -40,6 +41,7 @@ import numpy as np
 
 from .aggregate import AGGREGATIONS
 from .cost import COSTS
+from .cost.out_of_view import neutral_out_of_view
 from .cost.volume import check_budget
 from .errors import ConfigError, FileFormatError
 from .images import COLOUR_SPACES, to_float, validate_disparity_range, validate_pair
@@ -70,7 +72,8 @@ class Stage:
         return cls(str(data["method"]), params)
 
 
-def _check_stage(stage: Stage, registry: dict, name: str, fixed: int, allow_none: bool = False) -> None:
+def _check_stage(stage: Stage, registry: dict, name: str, fixed: int, allow_none: bool = False,
+                 extra: tuple[str, ...] = ()) -> None:
     if allow_none and stage.method == "none":
         if stage.params:
             raise ConfigError(f"[{name}] method 'none' takes no parameters, got {sorted(stage.params)}")
@@ -79,7 +82,7 @@ def _check_stage(stage: Stage, registry: dict, name: str, fixed: int, allow_none
         known = sorted(registry) + (["none"] if allow_none else [])
         raise ConfigError(f"unknown {name} method {stage.method!r}; choose one of {', '.join(known)}")
     sig = inspect.signature(registry[stage.method])
-    accepted = list(sig.parameters)[fixed:]
+    accepted = list(sig.parameters)[fixed:] + list(extra)
     unknown = [k for k in stage.params if k not in accepted]
     if unknown:
         raise ConfigError(f"{name} method {stage.method!r} has no parameter(s) {', '.join(unknown)}; "
@@ -116,7 +119,11 @@ class Pipeline:
             raise ConfigError(f"images.downscale must be an integer >= 1, got {self.downscale!r}")
         if self.colour not in COLOUR_SPACES:
             raise ConfigError(f"unknown colour space {self.colour!r}; choose one of {', '.join(COLOUR_SPACES)}")
-        _check_stage(self.cost, COSTS, "cost", 4)
+        _check_stage(self.cost, COSTS, "cost", 4, extra=("out_of_view",))
+        if "out_of_view" in self.cost.params:
+            factor = self.cost.params["out_of_view"]
+            if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not 0 <= factor <= 1:
+                raise ConfigError(f"cost.out_of_view must be a factor in [0, 1], got {factor!r}")
         _check_stage(self.aggregation, AGGREGATIONS, "aggregation", 3, allow_none=True)
         _check_stage(self.optimizer, OPTIMIZERS, "optimizer", 2)
 
@@ -131,11 +138,15 @@ class Pipeline:
         check_budget(h, w, max_disparity - min_disparity + 1, self.bytes_per_cell(), 1.0, None, "pipeline's volumes")
         convert = COLOUR_SPACES[self.colour]
         left_c, right_c = convert(left), convert(right)
-        volume = COSTS[self.cost.method](left_c, right_c, max_disparity, min_disparity, **_kwargs(self.cost.params))
+        params = _kwargs(self.cost.params)
+        out_of_view = params.pop("out_of_view", None)
+        volume = COSTS[self.cost.method](left_c, right_c, max_disparity, min_disparity, **params)
         left_f = to_float(left)
         if self.aggregation.method != "none":
             volume = AGGREGATIONS[self.aggregation.method](volume, left_f, to_float(right),
                                                           **_kwargs(self.aggregation.params))
+        if out_of_view is not None:  # after aggregation, which writes invalid_cost back; the volume is ours
+            volume = neutral_out_of_view(volume, out_of_view, inplace=True)
         solution = OPTIMIZERS[self.optimizer.method](volume, left_f, **_kwargs(self.optimizer.params))
         return self.refinement.apply(solution, dense=dense)
 
@@ -261,12 +272,13 @@ def _dump_toml(data: dict) -> str:
 
 
 #: The presets. ``default``: census 9x7 + 8-path SGM (edge-aware P2) + full refinement; ``fast``: the same with
-#: 4 paths on the pair downscaled by 2; ``accurate``: census plus a truncated gradient term. The penalties were chosen on the 15 MiddEval3
-#: quarter-size training scenes (benchmarks/RESULTS.md).
+#: 4 paths on the pair downscaled by 2; ``accurate``: census plus a truncated gradient term. All three give the
+#: left band's out-of-image disparities a neutral cost (``out_of_view``, see cost.out_of_view). The penalties and
+#: that factor were chosen on the 15 MiddEval3 quarter-size training scenes (benchmarks/RESULTS.md).
 PRESETS: dict[str, dict] = {
     "fast": {
         "images": {"colour": "gray", "downscale": 2},
-        "cost": {"method": "census", "window": [9, 7]},
+        "cost": {"method": "census", "window": [9, 7], "out_of_view": 0.75},
         "aggregation": {"method": "none"},
         "optimizer": {"method": "sgm", "paths": 4, "p1": 4, "p2": 60, "p2_mode": "edge"},
         "refinement": {"subpixel": "parabola", "uniqueness_ratio": 0.0, "left_right_check": True,
@@ -274,7 +286,7 @@ PRESETS: dict[str, dict] = {
     },
     "default": {
         "images": {"colour": "gray"},
-        "cost": {"method": "census", "window": [9, 7]},
+        "cost": {"method": "census", "window": [9, 7], "out_of_view": 0.75},
         "aggregation": {"method": "none"},
         "optimizer": {"method": "sgm", "paths": 8, "p1": 4, "p2": 60, "p2_mode": "edge"},
         "refinement": {"subpixel": "parabola", "uniqueness_ratio": 0.0, "left_right_check": True,
@@ -282,7 +294,8 @@ PRESETS: dict[str, dict] = {
     },
     "accurate": {
         "images": {"colour": "gray"},
-        "cost": {"method": "census_gradient", "window": [9, 7], "gradient_weight": 0.7, "truncation": 15.0},
+        "cost": {"method": "census_gradient", "window": [9, 7], "gradient_weight": 0.7, "truncation": 15.0,
+                 "out_of_view": 0.75},
         "aggregation": {"method": "none"},
         "optimizer": {"method": "sgm", "paths": 8, "p1": 5, "p2": 70, "p2_mode": "edge"},
         "refinement": {"subpixel": "parabola", "uniqueness_ratio": 0.0, "left_right_check": True,

@@ -5,6 +5,7 @@ from .census import census
 from .census_gradient import census_gradient
 from .gradient import colour_gradient, gradient
 from .mutual_information import mutual_information
+from .out_of_view import neutral_out_of_view
 from .rank import rank
 from .pixelwise import absolute_difference, birchfield_tomasi, squared_difference, truncated_absolute_difference
 from .window import sum_of_absolute_differences, sum_of_squared_differences, zncc
@@ -29,6 +30,6 @@ COSTS = {
 }
 
 __all__ = ["COSTS", "CostVolume", "absolute_difference", "ad_census", "birchfield_tomasi", "census", "census_gradient", "check_budget",
-           "colour_gradient", "gradient", "mutual_information", "rank",
+           "colour_gradient", "gradient", "mutual_information", "neutral_out_of_view", "rank",
            "squared_difference", "sum_of_absolute_differences", "sum_of_squared_differences",
            "truncated_absolute_difference", "valid_match_mask", "zncc"]
