@@ -66,8 +66,12 @@ def _hamming_volume_gray(codes_l, codes_r, d_min, n_disp, invalid, out):
             base = w - 1 - x + d_min  # reversed_r[base + i] = codes_r[y, x - d_min - i]
             for i in range(i_lo):
                 o[i] = invalid
-            for i in range(i_lo, i_hi):
-                o[i] = np.uint8(popcount64(code ^ reversed_r[base + i]))
+            # slices, so that the loop indexes from 0: Numba's negative-index wraparound would otherwise turn the
+            # vector loads and stores into gathers and scatters
+            seg = reversed_r[base + i_lo:base + i_hi]
+            dst = o[i_lo:i_hi]
+            for j in range(i_hi - i_lo):
+                dst[j] = np.uint8(popcount64(code ^ seg[j]))
             for i in range(i_hi, n_disp):
                 o[i] = invalid
     return out
@@ -85,8 +89,9 @@ def _hamming_volume(codes_l, codes_r, d_min, n_disp, invalid, out):
                 out[y, x, i] = invalid
             for i in range(i_lo, i_hi):
                 s = np.uint64(0)
+                xr = np.uint64(x - d_min - i)  # >= 0 here; unsigned skips Numba's negative-index wraparound
                 for c in range(n_ch):
-                    s += popcount64(codes_l[y, x, c] ^ codes_r[y, x - d_min - i, c])
+                    s += popcount64(codes_l[y, x, c] ^ codes_r[y, xr, c])
                 out[y, x, i] = s
             for i in range(max(i_hi, 0), n_disp):
                 out[y, x, i] = invalid
