@@ -21,6 +21,7 @@ from numba import njit, prange
 from ..errors import InvalidInputError
 from ..filters import check_window
 from ..images import as_channels, validate_disparity_range, validate_pair
+from ..scratch import scratch
 from .bits import popcount64
 from .volume import CostVolume, check_budget
 
@@ -138,7 +139,7 @@ def census(left: np.ndarray, right: np.ndarray, max_disparity: int, min_disparit
     check_budget(h, w, n_disp, np.dtype(dtype).itemsize, 1.0, memory_budget)
     cl = census_transform(left, (win_w, win_h))
     cr = census_transform(right, (win_w, win_h))
-    out = np.empty((h, w, n_disp), dtype)
+    out = scratch("cost_volume", (h, w, n_disp), dtype)
     if cl.ndim == 2:
         _hamming_volume_gray(cl, cr, min_disparity, n_disp, dtype(invalid), out)
     else:

@@ -35,6 +35,7 @@ from numba import njit, prange
 from ..cost.volume import CostVolume, check_budget
 from ..errors import InvalidInputError
 from ..images import to_gray
+from ..scratch import scratch
 from .solution import Solution
 from .wta import Winners, row_winners
 
@@ -107,6 +108,7 @@ def _vertical_sweep(cost, guide, dirs, p1, p2, mode, edge_threshold, edge_diviso
     for i in range(h):
         y = i if sign > 0 else h - 1 - i
         cur = i % 3
+        acc[y] = 0  # acc may be recycled scratch; zeroed here a row at a time, while the row is in cache
         for k in range(n_dirs):
             dy = dirs[k, 0]
             dx = dirs[k, 1] * sign
@@ -230,8 +232,8 @@ def _aggregate(volume, left, paths, p1, p2, p2_mode, edge_threshold, edge_diviso
     else:
         guide = np.zeros((h, w), np.float32)
     dirs = np.array(_VERTICAL[paths], np.int64)
-    acc_f = np.zeros((h, w, n_disp), np.uint16)
-    acc_b = np.zeros((h, w, n_disp), np.uint16)
+    acc_f = scratch("sgm_path_sum", (h, w, n_disp), np.uint16)
+    acc_b = scratch("sgm_backward_paths", (h, w, n_disp), np.uint16)
     args = (np.int16(ip1), np.int16(ip2), _P2_MODES[p2_mode], float(edge_threshold), float(edge_divisor))
     _vertical_both(cost, guide, dirs, *args, acc_f, acc_b)
     win = Winners(np.empty((h, w), np.int32), np.empty((h, w), np.float32), None, np.empty((h, w), np.int32))
