@@ -92,6 +92,24 @@ def test_uniqueness_by_hand():
     np.testing.assert_array_equal(uniqueness_mask(best, second, 0.1), [False, True, True])
 
 
+@pytest.mark.parametrize("shape", [(1, 7), (7, 1), (2, 2), (3, 3), (20, 31)])
+@pytest.mark.parametrize("nan_fraction", [0.0, 0.03, 0.5])
+def test_median3_network_and_slow_path_agree_with_numpy(shape, nan_fraction):
+    # mostly-valid maps go through the vectorised network, the rest through the sorted slow path
+    rng = np.random.default_rng(shape[0] * 100 + shape[1])
+    d = rng.uniform(0, 60, shape).astype(np.float32)
+    d[rng.random(shape) < nan_fraction] = np.nan
+    out = median_filter(d, 3)
+    h, w = shape
+    for y in range(h):
+        for x in range(w):
+            if np.isnan(d[y, x]):
+                assert np.isnan(out[y, x])
+            else:
+                win = d[max(0, y - 1):y + 2, max(0, x - 1):x + 2]
+                assert out[y, x] == np.float32(np.nanmedian(win))
+
+
 def test_median_ignores_nan_and_matches_numpy():
     rng = np.random.default_rng(0)
     d = rng.random((12, 13)).astype(np.float32)

@@ -25,46 +25,74 @@ def insert_sorted(buf, n, value):
 
 
 @njit(cache=True, inline="always")
-def _median9(v):
-    # Paeth's 19-exchange median-of-9 network: branch-free, for the common case of a full 3 x 3 window
-    for a, b in ((1, 2), (4, 5), (7, 8), (0, 1), (3, 4), (6, 7), (1, 2), (4, 5), (7, 8), (0, 3), (5, 8), (4, 7),
-                 (3, 6), (1, 4), (2, 5), (4, 7), (4, 2), (6, 4), (4, 2)):
-        lo = min(v[a], v[b])
-        hi = max(v[a], v[b])
-        v[a] = lo
-        v[b] = hi
-    return v[4]
+def _sort2(a, b):
+    return min(a, b), max(a, b)
+
+
+@njit(cache=True, inline="always")
+def _median9(a0, a1, a2, a3, a4, a5, a6, a7, a8):
+    # Paeth's 19-exchange median-of-9 network on scalars: branch-free, so the loop over x vectorises
+    a1, a2 = _sort2(a1, a2)
+    a4, a5 = _sort2(a4, a5)
+    a7, a8 = _sort2(a7, a8)
+    a0, a1 = _sort2(a0, a1)
+    a3, a4 = _sort2(a3, a4)
+    a6, a7 = _sort2(a6, a7)
+    a1, a2 = _sort2(a1, a2)
+    a4, a5 = _sort2(a4, a5)
+    a7, a8 = _sort2(a7, a8)
+    a0, a3 = _sort2(a0, a3)
+    a5, a8 = _sort2(a5, a8)
+    a4, a7 = _sort2(a4, a7)
+    a3, a6 = _sort2(a3, a6)
+    a1, a4 = _sort2(a1, a4)
+    a2, a5 = _sort2(a2, a5)
+    a4, a7 = _sort2(a4, a7)
+    a4, a2 = _sort2(a4, a2)
+    a6, a4 = _sort2(a6, a4)
+    a4, a2 = _sort2(a4, a2)
+    return a4
+
+
+@njit(cache=True)
+def _median3_slow(disp, y, x, buf):
+    # the median of the valid values of the (clipped) 3 x 3 window: for borders and windows with a NaN
+    h, w = disp.shape
+    n = 0
+    for yy in range(max(0, y - 1), min(h, y + 2)):
+        for xx in range(max(0, x - 1), min(w, x + 2)):
+            v = disp[yy, xx]
+            if not np.isnan(v):
+                n = insert_sorted(buf, n, v)
+    return buf[n // 2] if n % 2 == 1 else np.float32(0.5) * (buf[n // 2 - 1] + buf[n // 2])
 
 
 @njit(parallel=True, cache=True)
 def _median3(disp, out):
+    # Interior rows in two passes: the network for every x (vectorised), with a flag where the window holds a NaN
+    # (a NaN anywhere makes the window's sum NaN); then those pixels, and the border, take the slow path.
     h, w = disp.shape
     for y in prange(h):
         buf = np.empty(9, np.float32)
-        for x in range(w):
-            if np.isnan(disp[y, x]):
-                out[y, x] = np.nan
-                continue
-            full = 0 < y < h - 1 and 0 < x < w - 1
-            if full:
-                k = 0
-                for yy in range(y - 1, y + 2):
-                    for xx in range(x - 1, x + 2):
-                        buf[k] = disp[yy, xx]
-                        k += 1
-                for k in range(9):
-                    if np.isnan(buf[k]):
-                        full = False
-            if full:
-                out[y, x] = _median9(buf)
-            else:
-                n = 0
-                for yy in range(max(0, y - 1), min(h, y + 2)):
-                    for xx in range(max(0, x - 1), min(w, x + 2)):
-                        v = disp[yy, xx]
-                        if not np.isnan(v):
-                            n = insert_sorted(buf, n, v)
-                out[y, x] = buf[n // 2] if n % 2 == 1 else np.float32(0.5) * (buf[n // 2 - 1] + buf[n // 2])
+        o = out[y]
+        if 0 < y < h - 1 and w > 2:
+            r0, r1, r2 = disp[y - 1], disp[y], disp[y + 1]
+            bad = np.empty(w, np.bool_)
+            for x in range(1, w - 1):
+                a0, a1, a2 = r0[x - 1], r0[x], r0[x + 1]
+                a3, a4, a5 = r1[x - 1], r1[x], r1[x + 1]
+                a6, a7, a8 = r2[x - 1], r2[x], r2[x + 1]
+                total = a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7 + a8
+                bad[x] = total != total
+                o[x] = _median9(a0, a1, a2, a3, a4, a5, a6, a7, a8)
+            bad[0] = True
+            bad[w - 1] = True
+            for x in range(w):
+                if bad[x]:
+                    o[x] = np.nan if np.isnan(r1[x]) else _median3_slow(disp, y, x, buf)
+        else:
+            for x in range(w):
+                o[x] = np.nan if np.isnan(disp[y, x]) else _median3_slow(disp, y, x, buf)
 
 
 @njit(parallel=True, cache=True)
