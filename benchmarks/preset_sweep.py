@@ -5,6 +5,7 @@ Each argument is a JSON object of section overrides applied to a preset (``"pres
 
     python benchmarks/preset_sweep.py '{}' '{"optimizer": {"p1": 7, "p2": 86, "p2_mode": "constant"}}'
 
+(a ``null`` value removes that setting, e.g. ``'{"cost": {"out_of_view": null}}'``) and
 prints one line per configuration: the overrides, the mean bad-2 %, the total time and the per-scene bad-2.
 """
 
@@ -36,6 +37,8 @@ def main() -> None:
         config = copy.deepcopy(PRESETS[over.pop("preset", "default")])
         for section, values in over.items():
             config.setdefault(section, {}).update(values)
+            for key in [k for k, v in values.items() if v is None]:  # null removes a setting
+                del config[section][key]
         pipe = Pipeline.from_dict(config)
         pipe.run(scenes[1].left, scenes[1].right, 40)  # compile / load the kernels
         bad2, total = [], 0.0

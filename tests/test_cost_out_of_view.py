@@ -109,3 +109,12 @@ def test_pipeline_config():
     for bad in ("1.5", "-1", '"yes"', "true"):
         with pytest.raises(ConfigError, match="cost.out_of_view"):
             Pipeline.from_toml(f'[cost]\nmethod = "census"\nout_of_view = {bad}\n')
+
+
+def test_a_cost_swapped_on_the_command_line_keeps_the_setting():
+    from stereodepth.cli.match import build_pipeline
+
+    assert build_pipeline("default", None, "zncc", None, None).cost.to_dict() == {"method": "zncc",
+                                                                                 "out_of_view": 0.75}
+    s = scenes.fronto_parallel(6)
+    assert np.isfinite(build_pipeline("default", None, "ad", None, None).run(s.left, s.right, 10)).any()

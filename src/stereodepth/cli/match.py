@@ -20,10 +20,11 @@ from .common import console, guarded
 
 def build_pipeline(preset: str, config: Optional[Path], cost: Optional[str], aggregation: Optional[str],
                    optimizer: Optional[str], downscale: Optional[int] = None) -> Pipeline:
-    """The preset (or the TOML config), with any stage's method swapped for another at its default parameters."""
+    """The preset (or the TOML config), with any stage's method swapped for another at its default parameters
+    (a swapped cost keeps the pipeline's ``out_of_view`` setting, which applies to any cost)."""
     pipe = Pipeline.from_toml(config) if config is not None else Pipeline.preset(preset)
     if cost:
-        pipe.cost = Stage(cost)
+        pipe.cost = Stage(cost, {k: v for k, v in pipe.cost.params.items() if k == "out_of_view"})
     if aggregation:
         pipe.aggregation = Stage(aggregation)
     if optimizer:
