@@ -248,7 +248,7 @@ def test_match_npy_with_swapped_stages_and_min_disparity(cli):
     disp = np.load(base / "npy" / "disp.npy")
     assert disp.dtype == np.float32 and disp.shape == (48, 96)
     pipe = Pipeline.preset("fast")
-    pipe.cost, pipe.aggregation = Stage("ad"), Stage("box")
+    pipe.cost, pipe.aggregation = Stage("ad", {"out_of_view": 0.75}), Stage("box")  # the swap keeps out_of_view
     expected = pipe.run(scene.left, scene.right, 20, 2)
     assert disp.tobytes() == expected.tobytes()
     assert within_1px(disp, scene) >= 90.0
