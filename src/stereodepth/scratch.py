@@ -5,7 +5,7 @@ zeroing it: about 4 GB/s on the development machine, against 14 GB/s for a plain
 Middlebury pair that was about 0.03 s of the 0.3 s a match takes, paid again on every call. The pool keeps one
 buffer per tag and hands it out again once nothing but the pool refers to it (its reference count says so), so an
 array a caller still holds, or any view of it, is never reused. Contents are undefined, as with ``np.empty``.
-The pool holds at most :data:`POOL_BYTES` in all; larger requests get a plain new array.
+The pool holds at most :data:`POOL_BYTES` in all; other requests get a plain new array. :func:`release` empties it.
 """
 
 from __future__ import annotations
@@ -15,12 +15,23 @@ import threading
 
 import numpy as np
 
-#: The most memory the pool keeps between calls, in bytes.
-POOL_BYTES = 1 << 30
+#: The most memory the pool keeps between calls, in bytes (a quarter-size Middlebury match needs about 130 MB).
+POOL_BYTES = 512 << 20
 
 _lock = threading.Lock()
 _pool: dict[str, np.ndarray] = {}
-_FREE_REFS = 3  # the pool's dict entry, the local name and getrefcount's own argument
+
+
+def _count_free_refs() -> int:
+    # The reference count a buffer nobody else holds shows, measured in the same code shape as in scratch():
+    # the dict entry, the local name and (on most Pythons) getrefcount's argument. Measured rather than assumed,
+    # since interpreters differ in which of these they count.
+    pool = {"probe": np.empty(1, np.uint8)}
+    buf = pool.get("probe")
+    return sys.getrefcount(buf)
+
+
+_FREE_REFS = _count_free_refs()
 
 
 def scratch(tag: str, shape: tuple[int, ...], dtype) -> np.ndarray:
