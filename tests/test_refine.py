@@ -92,22 +92,44 @@ def test_uniqueness_by_hand():
     np.testing.assert_array_equal(uniqueness_mask(best, second, 0.1), [False, True, True])
 
 
-@pytest.mark.parametrize("shape", [(1, 7), (7, 1), (2, 2), (3, 3), (20, 31)])
-@pytest.mark.parametrize("nan_fraction", [0.0, 0.03, 0.5])
-def test_median3_network_and_slow_path_agree_with_numpy(shape, nan_fraction):
-    # mostly-valid maps go through the vectorised network, the rest through the sorted slow path
+@pytest.mark.parametrize("size", [3, 5])
+@pytest.mark.parametrize("shape", [(1, 7), (7, 1), (2, 2), (3, 3), (5, 6), (20, 31)])
+@pytest.mark.parametrize("nan_fraction", [0.0, 0.03, 0.5, 0.95])
+def test_median_networks_and_slow_path_agree_with_numpy(size, shape, nan_fraction):
+    # the vectorised networks (3 x 3, 5 x 5) and the sorted slow path, against numpy's nanmedian
     rng = np.random.default_rng(shape[0] * 100 + shape[1])
     d = rng.uniform(0, 60, shape).astype(np.float32)
     d[rng.random(shape) < nan_fraction] = np.nan
-    out = median_filter(d, 3)
+    out = median_filter(d, size)
     h, w = shape
+    r = size // 2
     for y in range(h):
         for x in range(w):
             if np.isnan(d[y, x]):
                 assert np.isnan(out[y, x])
             else:
-                win = d[max(0, y - 1):y + 2, max(0, x - 1):x + 2]
+                win = d[max(0, y - r):y + r + 1, max(0, x - r):x + r + 1]
                 assert out[y, x] == np.float32(np.nanmedian(win))
+
+
+@pytest.mark.parametrize("n_in,n_wires", [(9, 16), (13, 16), (25, 32)])
+def test_median_network_selects_the_middle_values(n_in, n_wires):
+    # the 0-1 principle: a comparator network selects order statistics iff it does on every 0-1 input;
+    # exhaustive for 9 and 13 inputs, 20000 random ones for 25
+    from stereodepth.refine.median import _median_network
+
+    net = _median_network(n_in, n_wires)
+    if n_in <= 13:
+        inputs = (np.arange(2 ** n_in)[:, None] >> np.arange(n_in)) & 1
+    else:
+        inputs = np.random.default_rng(0).integers(0, 2, (20000, n_in))
+    wires = np.ones((len(inputs), n_wires), np.int64)
+    wires[:, :n_in] = inputs
+    for i, j in net:
+        wires[:, i], wires[:, j] = np.minimum(wires[:, i], wires[:, j]), np.maximum(wires[:, i], wires[:, j])
+    ordered = np.sort(inputs, axis=1)
+    for k in (n_in // 2 - 1, n_in // 2):
+        np.testing.assert_array_equal(wires[:, k], ordered[:, k])
 
 
 def test_median_ignores_nan_and_matches_numpy():

@@ -282,7 +282,7 @@ PRESETS: dict[str, dict] = {
         "aggregation": {"method": "none"},
         "optimizer": {"method": "sgm", "paths": 4, "p1": 4, "p2": 60, "p2_mode": "edge"},
         "refinement": {"subpixel": "parabola", "uniqueness_ratio": 0.0, "left_right_check": True,
-                       "median_size": 3, "speckle_size": 100, "fill": "background"},
+                       "median_size": 5, "speckle_size": 100, "fill": "background"},
     },
     "default": {
         "images": {"colour": "gray"},
@@ -290,16 +290,16 @@ PRESETS: dict[str, dict] = {
         "aggregation": {"method": "none"},
         "optimizer": {"method": "sgm", "paths": 8, "p1": 4, "p2": 60, "p2_mode": "edge"},
         "refinement": {"subpixel": "parabola", "uniqueness_ratio": 0.0, "left_right_check": True,
-                       "median_size": 3, "speckle_size": 100, "fill": "occlusion-aware"},
+                       "median_size": 5, "speckle_size": 100, "fill": "occlusion-aware"},
     },
     "accurate": {
         "images": {"colour": "gray"},
-        "cost": {"method": "census_gradient", "window": [9, 7], "gradient_weight": 0.7, "truncation": 15.0,
+        "cost": {"method": "census_gradient", "window": [9, 7], "gradient_weight": 0.4, "truncation": 15.0,
                  "out_of_view": 0.75},
         "aggregation": {"method": "none"},
         "optimizer": {"method": "sgm", "paths": 8, "p1": 5, "p2": 70, "p2_mode": "edge"},
         "refinement": {"subpixel": "parabola", "uniqueness_ratio": 0.0, "left_right_check": True,
-                       "median_size": 3, "speckle_size": 100, "fill": "occlusion-aware"},
+                       "median_size": 5, "speckle_size": 100, "fill": "occlusion-aware"},
     },
 }
 
