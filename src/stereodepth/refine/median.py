@@ -60,7 +60,7 @@ def _median9(a0, a1, a2, a3, a4, a5, a6, a7, a8):
 
 @njit(cache=True)
 def _median_slow(disp, y, x, radius, buf):
-    # the median of the valid values of the (clipped) window: for borders and windows with a NaN
+    # the median of the valid values of the (clipped) window, by insertion sort
     h, w = disp.shape
     n = 0
     for yy in range(max(0, y - radius), min(h, y + radius + 1)):
@@ -207,19 +207,7 @@ def _median(disp, radius, out):
     for y in prange(h):
         buf = np.empty(n_max, np.float32)
         for x in range(w):
-            if np.isnan(disp[y, x]):
-                out[y, x] = np.nan
-                continue
-            n = 0
-            for yy in range(max(0, y - radius), min(h, y + radius + 1)):
-                for xx in range(max(0, x - radius), min(w, x + radius + 1)):
-                    v = disp[yy, xx]
-                    if not np.isnan(v):
-                        n = insert_sorted(buf, n, v)
-            if n % 2 == 1:
-                out[y, x] = buf[n // 2]
-            else:
-                out[y, x] = np.float32(0.5) * (buf[n // 2 - 1] + buf[n // 2])
+            out[y, x] = np.nan if np.isnan(disp[y, x]) else _median_slow(disp, y, x, radius, buf)
 
 
 def median_filter(disparity: np.ndarray, size: int = 3) -> np.ndarray:
