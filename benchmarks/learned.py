@@ -164,28 +164,31 @@ def mccnn_rows(data: Path, nets: list[str], which: str, cache: Path | None,
 
 def mccnn_trained_rows(data: Path, weights: str, held_out: list[str]) -> list[dict]:
     """A fast net trained here (``stereodepth train mccnn ... --hold-out``) on its held-out MiddEval3-Q scenes:
-    census + SGM (``default``) against the trained net's cost with the same SGM and refinement (and, for
-    reference, the mccnn package's fast weights: clean on Adirondack, CONTAMINATED on every other scene)."""
+    census + SGM (``default``) against the trained net's cost with the same SGM and refinement and with preset
+    ``mccnn_fast`` (and, for reference, the mccnn package's fast weights: clean on Adirondack, CONTAMINATED on
+    every other scene)."""
+    from stereodepth.images import to_gray
     from stereodepth.learned.mccnn.cost import mccnn_fast
 
     rows = []
     q = data / "middlebury2014_trainingQ"
-    config = mccnn_pipelines("fast")["mccnn-fast + default SGM/refinement"]
+    pipelines = mccnn_pipelines("fast")
     for name in held_out:
         sample = middlebury2014.load_scene(q / name)
         t0 = time.process_time()
         disp = Pipeline.preset("default").run(sample.left, sample.right, sample.max_disparity, 0, dense=True)
         rows.append({"scene": name, "method": "default (census + SGM)", "score": headline(sample, disp),
                      "cpu_s": time.process_time() - t0})
-        from stereodepth.images import to_gray
-
-        for label, w in (("trained here + default SGM/refinement", weights),
-                         ("mccnn 1.4.1 fast weights + default SGM/refinement", "mccnn-fast-middlebury")):
+        for label, w in (("trained here", weights), ("mccnn 1.4.1 fast weights", "mccnn-fast-middlebury")):
             t0 = time.process_time()
             vol = mccnn_fast(to_gray(sample.left), to_gray(sample.right), sample.max_disparity, 0, weights=w)
-            disp = run_on_volume(config, vol, sample)
-            rows.append({"scene": name, "method": label, "score": headline(sample, disp),
-                         "cpu_s": time.process_time() - t0})
+            vol_cpu = time.process_time() - t0
+            for how, key in ((" + default SGM/refinement", "mccnn-fast + default SGM/refinement"),
+                             (" (preset mccnn_fast)", "mccnn-fast (preset)")):
+                t0 = time.process_time()
+                disp = run_on_volume(pipelines[key], vol, sample)
+                rows.append({"scene": name, "method": label + how, "score": headline(sample, disp),
+                             "cpu_s": vol_cpu + time.process_time() - t0})
         print(json.dumps([r for r in rows if r["scene"] == name]), flush=True)
     return rows
 

@@ -116,3 +116,56 @@ def test_cli_train(tmp_path):
     r = runner.invoke(app, ["train", "mccnn", "--data", str(tmp_path / "data"), "--out", str(tmp_path / "z.pt"),
                             "--hold-out", "SceneA", "--hold-out", "SceneB"])
     assert r.exit_code == 2 and "no scene" in r.output and not (tmp_path / "z.pt").exists()
+
+
+def test_scene_family_names_middeval3_variants():
+    from stereodepth.datasets.middlebury2014 import scene_family
+
+    assert [scene_family(n) for n in ("MotorcycleE", "PianoL", "PlaytableP", "ArtL", "Teddy", "Jadeplant", "PE")] \
+        == ["Motorcycle", "Piano", "Playtable", "Art", "Teddy", "Jadeplant", "PE"]
+
+
+def test_cli_hold_out_leaves_out_the_variants_and_refuses_bad_crops(tmp_path):
+    from bench_fixtures import middlebury2014_scene
+
+    from stereodepth.cli.app import app
+
+    for i, name in enumerate(("Scene", "SceneE", "Other")):
+        middlebury2014_scene(tmp_path / "data" / name, seed=i)
+    runner = CliRunner()
+    out = tmp_path / "w.pt"
+    r = runner.invoke(app, ["train", "mccnn", "--data", str(tmp_path / "data"), "--out", str(out), "--steps", "2",
+                            "--batch", "16", "--dense", "--crops", "2", "--crop", "32x48", "--neg", "1.5,6",
+                            "--hold-out", "Scene"])
+    assert r.exit_code == 0, r.output
+    assert "1 scenes: Other" in r.output and out.is_file()
+    for option, value in (("--crop", "32"), ("--crop", "8x8"), ("--neg", "6,1.5"), ("--neg", "a,b")):
+        bad = tmp_path / "bad.pt"
+        r = runner.invoke(app, ["train", "mccnn", "--data", str(tmp_path / "data"), "--out", str(bad), option, value])
+        assert r.exit_code == 2 and option in r.output and not bad.exists(), (option, value, r.output)
+
+
+def test_dense_crops_spread_the_batch_and_the_learning_rate_drops(tmp_path, monkeypatch):
+    from stereodepth.learned.mccnn import train as T
+
+    seen = []
+    real = T._pair_loss
+
+    def spy(torch_, s_pos, s_neg, cfg):
+        seen.append(len(s_pos))
+        return real(torch_, s_pos, s_neg, cfg)
+
+    monkeypatch.setattr(T, "_pair_loss", spy)
+    rates = []
+    real_step = torch.optim.Adam.step
+
+    def step(self, *a, **k):
+        rates.append(self.param_groups[0]["lr"])
+        return real_step(self, *a, **k)
+
+    monkeypatch.setattr(torch.optim.Adam, "step", step)
+    cfg = TrainConfig(steps=4, batch=90, dense=True, crops=3, crop=(24, 40), augment=False, neg=(1.5, 6.0),
+                      lr=1e-3, lr_decay_at=0.5)
+    res = train([_scene(seed=3), _scene(seed=4)], tmp_path / "d.pt", cfg)
+    assert res["steps"] == 4 and seen == [90] * 4  # 3 crops x 30 triplets
+    assert rates == [1e-3, 1e-3, 1e-4, 1e-4]

@@ -484,23 +484,24 @@ _PRESETS: dict[str, dict] = {
 }
 
 # MC-CNN (the [learned] extra): the paper's post-processing with our stages: cross-based aggregation, SGM with the
-# edge rule, left-right check, sub-pixel, 5x5 median (Zbontar & LeCun, JMLR 2016). Penalties are in the costs' own
-# units (1 - similarity), chosen for mccnn_fast on 3 MiddEval3-Q scenes of mccnn's training set (benchmarks/learned.py)
-# and halved for the accurate net, whose costs span [0, 1] instead of [0, 2].
+# edge rule, left-right check, sub-pixel, 5x5 median and, last, the bilateral filter (Zbontar & LeCun, JMLR 2016).
+# Penalties are in the costs' own units (1 - similarity), chosen for mccnn_fast on 3 MiddEval3-Q scenes of mccnn's
+# training set (benchmarks/learned.py) and halved for the accurate net, whose costs span [0, 1] instead of [0, 2].
+# The bilateral filter has the paper's Middlebury settings (sigma 1.67 px accurate, 6 px fast; threshold 2 px).
 _MCCNN_REFINEMENT = {"subpixel": "parabola", "uniqueness_ratio": 0.0, "left_right_check": True, "median_size": 5,
-                     "speckle_size": 100, "fill": "occlusion-aware"}
+                     "speckle_size": 100, "fill": "occlusion-aware", "bilateral_threshold": 2.0}
 _PRESETS["mccnn"] = {
     "images": {"colour": "gray"},
     "cost": {"method": "mccnn_accurate", "out_of_view": 0.75},
     "aggregation": {"method": "cross_based", "tau": 5.0, "max_arm": 14, "iterations": 2},
     "optimizer": {"method": "sgm", "paths": 8, "p1": 0.05, "p2": 1.0, "p2_mode": "edge"},
-    "refinement": dict(_MCCNN_REFINEMENT)}
+    "refinement": {**_MCCNN_REFINEMENT, "bilateral_sigma": 1.67}}
 _PRESETS["mccnn_fast"] = {
     "images": {"colour": "gray"},
     "cost": {"method": "mccnn_fast", "out_of_view": 0.75},
     "aggregation": {"method": "cross_based", "tau": 5.0, "max_arm": 14, "iterations": 2},
     "optimizer": {"method": "sgm", "paths": 8, "p1": 0.1, "p2": 2.0, "p2_mode": "edge"},
-    "refinement": dict(_MCCNN_REFINEMENT)}
+    "refinement": {**_MCCNN_REFINEMENT, "bilateral_sigma": 6.0}}
 
 # PatchMatch Stereo (optimize.patchmatch_stereo) works on the pair, not on a volume: the cost stage below is not
 # run, and the refinement's own steps are off (the optimizer has its left-right check, plane fill and weighted

@@ -22,7 +22,8 @@ def train_mccnn(
     out: Path = typer.Option(..., "--out", help="Checkpoint to write (loadable as weights=FILE)."),
     arch: str = typer.Option("fast", "--arch", help="fast or accurate."),
     hold_out: list[str] = typer.Option(None, "--hold-out", help="Scene names to leave out (repeatable), e.g. "
-                                                                "Adirondack."),
+                                                                "Adirondack; a MiddEval3 name also leaves out its "
+                                                                "variants (Motorcycle: MotorcycleE)."),
     steps: int = typer.Option(2000, "--steps", help="Optimisation steps."),
     batch: int = typer.Option(128, "--batch", help="Examples per step."),
     examples: int = typer.Option(25600, "--examples-per-epoch", help="Examples mined per epoch."),
@@ -31,6 +32,12 @@ def train_mccnn(
     no_augment: bool = typer.Option(False, "--no-augment", help="Plain crops, no random affine/photometric map."),
     dense: bool = typer.Option(False, "--dense", help="Read the examples from the features of image crops "
                                                       "(shared convolutions, ~20x cheaper per example)."),
+    crops: int = typer.Option(1, "--crops", help="Dense mode: crops per step (each from a random scene)."),
+    crop: str = typer.Option("64x160", "--crop", help="Dense mode: crop size ROWSxCOLS."),
+    neg: str = typer.Option("4,10", "--neg", help="Negative offsets A,B px (the paper: 4,10 for KITTI, 1.5,6 "
+                                                  "for Middlebury fast, 1.5,18 accurate)."),
+    lr_decay_at: float = typer.Option(1.0, "--lr-decay-at", help="Fraction of --steps after which the learning "
+                                                                 "rate drops 10x (1 = never)."),
     seed: int = typer.Option(0, "--seed"),
     max_minutes: float = typer.Option(None, "--max-minutes", help="Stop (with a checkpoint) after this long."),
     resume: bool = typer.Option(False, "--resume", help="Continue the checkpoint at --out."),
@@ -39,6 +46,7 @@ def train_mccnn(
 ) -> None:
     """Mine patch pairs from the ground truth, train, checkpoint; optionally export ONNX and a loss curve."""
     from ..datasets.discover import discover
+    from ..datasets.middlebury2014 import scene_family
     from ..errors import ConfigError
     from ..learned.mccnn.train import TrainConfig, export_onnx, loss_curve_svg, train
 
@@ -46,9 +54,15 @@ def train_mccnn(
         raise ConfigError(f"--arch must be fast or accurate, got {arch!r}")
     if onnx is not None and arch != "fast":
         raise ConfigError("--onnx exports the fast net only")
+    rows_cols = _numbers(crop, "x", "--crop", int)
+    neg_range = _numbers(neg, ",", "--neg", float)
+    if not 0 < neg_range[0] < neg_range[1]:
+        raise ConfigError(f"--neg needs 0 < A < B, got {neg}")
+    if min(rows_cols) < 16 or crops < 1:
+        raise ConfigError("--crop needs at least 16x16 and --crops at least 1")
     found = discover(*data)
     held = {h.lower() for h in (hold_out or [])}
-    refs = [r for r in found.scenes if r.name.lower() not in held]
+    refs = [r for r in found.scenes if scene_family(r.name).lower() not in held and r.name.lower() not in held]
     if not refs:
         raise ConfigError(f"no scene with ground truth to train on under {', '.join(map(str, data))}"
                           + (f" after holding out {', '.join(sorted(held))}" if held else ""))
@@ -56,7 +70,8 @@ def train_mccnn(
     console.print(f"training mccnn_{arch} on {len(samples)} scenes: {', '.join(r.name for r in refs)}",
                   highlight=False, soft_wrap=True)
     cfg = TrainConfig(architecture=f"mccnn_{arch}", steps=steps, batch=batch, examples_per_epoch=examples, lr=lr,
-                      loss=loss, augment=not no_augment, seed=seed, dense=dense,
+                      loss=loss, augment=not no_augment, seed=seed, dense=dense, crop=rows_cols, crops=crops,
+                      neg=neg_range, lr_decay_at=lr_decay_at,
                       max_seconds=None if max_minutes is None else 60.0 * max_minutes)
     result = train(samples, out, cfg, resume=resume,
                    log=lambda step, value: console.print(f"step {step}: loss {value:.4f}", highlight=False))
@@ -65,3 +80,15 @@ def train_mccnn(
         console.print(f"loss curve {loss_curve_svg(result['losses'], curve)}", highlight=False, soft_wrap=True)
     if onnx is not None:
         console.print(f"ONNX {export_onnx(result['network'], onnx)}", highlight=False, soft_wrap=True)
+
+
+def _numbers(text: str, sep: str, option: str, kind) -> tuple:
+    from ..errors import ConfigError
+
+    try:
+        values = tuple(kind(v) for v in text.split(sep))
+    except ValueError:
+        values = ()
+    if len(values) != 2:
+        raise ConfigError(f"{option} needs two numbers separated by {sep!r}, got {text!r}")
+    return values

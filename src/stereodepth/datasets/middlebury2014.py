@@ -73,6 +73,16 @@ def load_scene(folder: str | os.PathLike) -> Sample:
                   max_disparity=int(calib.ndisp) - 1, min_disparity=0, metadata=metadata)
 
 
+def scene_family(name: str) -> str:
+    """The scene a MiddEval3 name shows: a trailing ``E`` (other exposure), ``L`` (other lighting) or ``P``
+    (perfect rectification) after a lower-case letter names a variant of the same scene, so
+    ``scene_family("MotorcycleE") == "Motorcycle"``, ``"PianoL" -> "Piano"``, ``"ArtL" -> "Art"``; other names
+    are returned unchanged. Holding a scene out of training must hold out its variants too."""
+    if len(name) >= 3 and name[-1] in "ELP" and name[-2].islower():
+        return name[:-1]
+    return name
+
+
 def find_scenes(root: str | os.PathLike) -> list[Path]:
     """Every folder under ``root`` (``root`` included) holding im0.png, im1.png and calib.txt, sorted by name."""
     root = Path(root)

@@ -1,4 +1,4 @@
-"""Refinement: sub-pixel fits, left-right and uniqueness checks, median and speckle filters, hole filling.
+"""Refinement: sub-pixel fits, left-right and uniqueness checks, median, speckle and bilateral filters, hole filling.
 
 The hole fillers are registered in :data:`stereodepth.registry.fillers` (below) and imported on first use; the
 functions are re-exported lazily, so importing this package imports no kernel.
@@ -28,7 +28,7 @@ _LAZY = {
     "left_right_check": "consistency", "uniqueness_mask": "consistency",
     "fill_background": "fill", "fill_nearest": "fill",
     "fill_occlusion_aware": "interpolate", "occlusion_mask": "interpolate",
-    "median_filter": "median", "remove_speckles": "speckle",
+    "median_filter": "median", "remove_speckles": "speckle", "bilateral_disparity_filter": "bilateral",
     "refine_subpixel": "subpixel", "subpixel_offsets": "subpixel",
 }
 

@@ -1,6 +1,7 @@
 """The refinement stage as one configurable chain, in a fixed order:
 
-uniqueness ratio -> left-right check -> sub-pixel fit -> median filter -> speckle removal -> (dense) hole filling.
+uniqueness ratio -> left-right check -> sub-pixel fit -> median filter -> speckle removal -> (dense) hole filling
+-> bilateral filter.
 
 Checks run on the integer winners; the sub-pixel fit then refines the survivors. Every step can be switched off.
 """
@@ -15,6 +16,7 @@ from ..errors import ConfigError
 from ..optimize.solution import Solution
 from ..optimize.wta import winners
 from . import FILLERS
+from .bilateral import bilateral_disparity_filter
 from .consistency import left_right_check, uniqueness_mask
 from .interpolate import fill_occlusion_aware, occlusion_mask
 from .median import median_filter
@@ -37,6 +39,9 @@ class Refinement:
         speckle_max_diff: disparity step (px) that still connects two pixels of a region.
         fill: hole filler used when a dense map is asked for: "occlusion-aware" (occluded holes take the
             background, mismatches the median of their surroundings), "background" (KITTI devkit) or "nearest".
+        bilateral_sigma: the last step, MC-CNN's thresholded Gaussian mean of the disparities
+            (:func:`~stereodepth.refine.bilateral.bilateral_disparity_filter`), its sigma in px (0 = off).
+        bilateral_threshold: that filter's disparity threshold, px.
     """
 
     subpixel: str = "parabola"
@@ -47,6 +52,8 @@ class Refinement:
     speckle_size: int = 100
     speckle_max_diff: float = 1.0
     fill: str = "background"
+    bilateral_sigma: float = 0.0
+    bilateral_threshold: float = 2.0
 
     def __post_init__(self) -> None:
         if self.subpixel not in (*SUBPIXEL_METHODS, "none"):
@@ -56,7 +63,10 @@ class Refinement:
             raise ConfigError(f"refinement.fill must be one of {', '.join(FILLERS)}; got {self.fill!r}")
         if self.median_size not in (0, 1) and (self.median_size < 0 or self.median_size % 2 == 0):
             raise ConfigError(f"refinement.median_size must be 0, 1 or odd, got {self.median_size}")
-        for name in ("uniqueness_ratio", "left_right_max_diff", "speckle_size", "speckle_max_diff"):
+        if self.bilateral_sigma > 0 and not self.bilateral_threshold > 0:
+            raise ConfigError(f"refinement.bilateral_threshold must be > 0, got {self.bilateral_threshold}")
+        for name in ("uniqueness_ratio", "left_right_max_diff", "speckle_size", "speckle_max_diff",
+                     "bilateral_sigma"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"refinement.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -90,4 +100,6 @@ class Refinement:
                 disp = fill_occlusion_aware(disp, occluded)
             else:
                 disp = FILLERS[self.fill](disp)
+        if self.bilateral_sigma > 0:
+            disp = bilateral_disparity_filter(disp, sigma=self.bilateral_sigma, threshold=self.bilateral_threshold)
         return disp

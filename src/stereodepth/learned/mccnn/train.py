@@ -48,11 +48,15 @@ class TrainConfig:
         seed: random seed (examples, initial weights, batch order).
         checkpoint_every: steps between checkpoints.
         max_seconds: stop (with a checkpoint) after this much wall time in this call, even before ``steps``.
-        dense: train on image crops instead of separate patches: the features of a (rows, cols) = ``crop`` band
-            of both views are computed once and ``batch`` (reference, positive, negative) triplets are read from
-            them (positive at round(x - d + o_pos), negative at round(x - d + o_neg)). The convolutions are then
-            shared by overlapping patches, about 20x less work per example on the fast net; the augmentation is
-            photometric only (brightness and contrast of each view).
+        dense: train on image crops instead of separate patches: the features of ``crops`` random (rows, cols)
+            = ``crop`` windows of both views (each from a random scene) are computed once per step and ``batch``
+            (reference, positive, negative) triplets are read from them, spread evenly over the crops (positive at
+            round(x - d + o_pos), negative at round(x - d + o_neg)); a crop with fewer usable pixels gives all it
+            has. The convolutions are then shared by overlapping patches, about 20x less work per example on the
+            fast net; the augmentation is photometric only (brightness and contrast of each view).
+        crops: crops per step in dense mode.
+        lr_decay_at: fraction of ``steps`` after which the learning rate is divided by 10 (the paper divides it
+            at epoch 12 of 14); 1 = never.
     """
 
     architecture: str = "mccnn_fast"
@@ -70,6 +74,8 @@ class TrainConfig:
     max_seconds: float | None = None
     dense: bool = False
     crop: tuple[int, int] = (64, 160)
+    crops: int = 1
+    lr_decay_at: float = 1.0
     extra: dict = field(default_factory=dict)
 
     def loss_name(self) -> str:
@@ -88,36 +94,44 @@ def _loss(torch, net, batch, cfg: TrainConfig):
 
 
 def _dense_loss(torch, net, prepared, rng, cfg: TrainConfig):
-    """The loss of ``cfg.batch`` triplets read from the features of one random crop (see TrainConfig.dense)."""
+    """The loss of up to ``cfg.batch`` triplets read from the features of ``cfg.crops`` random crops (see
+    TrainConfig.dense); None when no crop has a usable pixel."""
     from .nets import HALO
 
-    gl, gr, gt = prepared[rng.integers(len(prepared))]
-    h, w = gt.shape
-    ch, cw = min(cfg.crop[0], h), min(cfg.crop[1], w)
-    y0, x0 = int(rng.integers(0, h - ch + 1)), int(rng.integers(0, w - cw + 1))
-    sl = (slice(y0, y0 + ch), slice(x0, x0 + cw))
-    d = gt[sl]
-    xs = np.arange(cw)[None, :].repeat(ch, 0)
-    ok = np.isfinite(d) & (d > 0) & (xs - d - cfg.neg[1] - 1 >= 0) & (xs - d + cfg.neg[1] + 1 < cw)
-    ys_ok, xs_ok = np.nonzero(ok)
-    if len(ys_ok) < 8:
+    per_crop = max(1, cfg.batch // max(1, cfg.crops))
+    s_pos, s_neg = [], []
+    for _ in range(max(1, cfg.crops)):
+        gl, gr, gt = prepared[rng.integers(len(prepared))]
+        h, w = gt.shape
+        ch, cw = min(cfg.crop[0], h), min(cfg.crop[1], w)
+        y0, x0 = int(rng.integers(0, h - ch + 1)), int(rng.integers(0, w - cw + 1))
+        sl = (slice(y0, y0 + ch), slice(x0, x0 + cw))
+        d = gt[sl]
+        xs = np.arange(cw)[None, :].repeat(ch, 0)
+        ok = np.isfinite(d) & (d > 0) & (xs - d - cfg.neg[1] - 1 >= 0) & (xs - d + cfg.neg[1] + 1 < cw)
+        ys_ok, xs_ok = np.nonzero(ok)
+        if len(ys_ok) < 8:
+            continue
+        pick = rng.permutation(len(ys_ok))[:per_crop]
+        py, px = ys_ok[pick], xs_ok[pick]
+        n = len(py)
+        dd = d[py, px]
+        xp = np.rint(px - dd + rng.uniform(-cfg.pos, cfg.pos, n)).astype(np.int64)
+        xn = np.rint(px - dd + rng.choice((-1.0, 1.0), n) * rng.uniform(*cfg.neg, n)).astype(np.int64)
+        left, right = gl[sl], gr[sl]
+        if cfg.augment:
+            a = Augmentation()
+            left = left * rng.uniform(1 / a.contrast, a.contrast) + rng.uniform(-a.brightness, a.brightness)
+            right = right * rng.uniform(1 / a.contrast, a.contrast) + rng.uniform(-a.brightness, a.brightness)
+        pair = np.stack([np.pad(left, HALO, mode="edge"), np.pad(right, HALO, mode="edge")])[:, None]
+        f = net.features(torch.from_numpy(np.ascontiguousarray(pair, np.float32)))  # (2, C, ch, cw)
+        ty = torch.from_numpy(py)
+        fl = f[0][:, ty, torch.from_numpy(px)].T
+        s_pos.append(net.vector_similarity(fl, f[1][:, ty, torch.from_numpy(xp)].T))
+        s_neg.append(net.vector_similarity(fl, f[1][:, ty, torch.from_numpy(xn)].T))
+    if not s_pos:
         return None
-    pick = rng.integers(len(ys_ok), size=cfg.batch)
-    py, px = ys_ok[pick], xs_ok[pick]
-    dd = d[py, px]
-    xp = np.rint(px - dd + rng.uniform(-cfg.pos, cfg.pos, cfg.batch)).astype(np.int64)
-    xn = np.rint(px - dd + rng.choice((-1.0, 1.0), cfg.batch) * rng.uniform(*cfg.neg, cfg.batch)).astype(np.int64)
-    left, right = gl[sl], gr[sl]
-    if cfg.augment:
-        a = Augmentation()
-        left = left * rng.uniform(1 / a.contrast, a.contrast) + rng.uniform(-a.brightness, a.brightness)
-        right = right * rng.uniform(1 / a.contrast, a.contrast) + rng.uniform(-a.brightness, a.brightness)
-    pair = np.stack([np.pad(left, HALO, mode="edge"), np.pad(right, HALO, mode="edge")])[:, None]
-    f = net.features(torch.from_numpy(np.ascontiguousarray(pair, np.float32)))  # (2, C, ch, cw)
-    fl = f[0][:, torch.from_numpy(py), torch.from_numpy(px)].T
-    fp = f[1][:, torch.from_numpy(py), torch.from_numpy(xp)].T
-    fn = f[1][:, torch.from_numpy(py), torch.from_numpy(xn)].T
-    return _pair_loss(torch, net.vector_similarity(fl, fp), net.vector_similarity(fl, fn), cfg)
+    return _pair_loss(torch, torch.cat(s_pos), torch.cat(s_neg), cfg)
 
 
 def _pair_loss(torch, s_pos, s_neg, cfg: TrainConfig):
@@ -187,9 +201,12 @@ def train(samples, out: str | os.PathLike, config: TrainConfig | None = None, *,
 
         prepared = [(normalised_gray(s.left), normalised_gray(s.right), np.asarray(s.gt, np.float32))
                     for s in samples]
+    decay_step = int(cfg.lr_decay_at * cfg.steps) if cfg.lr_decay_at < 1 else None
     while step < cfg.steps:
         if cfg.max_seconds is not None and time.monotonic() - started > cfg.max_seconds:
             break
+        for group in opt.param_groups:
+            group["lr"] = cfg.lr / 10 if decay_step is not None and step >= decay_step else cfg.lr
         if prepared is not None:
             opt.zero_grad()
             loss = _dense_loss(torch, net, prepared, rng, cfg)
