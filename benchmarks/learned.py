@@ -61,15 +61,16 @@ def mccnn_scenes(data: Path, which: str):
     return out
 
 
-def mccnn_volume(net: str, key: str, sample, cache: Path | None, precision: str = "float32"
-                 ) -> tuple[CostVolume, float]:
-    """The MC-CNN volume of ``sample`` with the registered Middlebury weights, and its CPU seconds (cached).
+def mccnn_volume(net: str, key: str, sample, cache: Path | None, precision: str = "float32",
+                 weights: str | None = None) -> tuple[CostVolume, float]:
+    """The MC-CNN volume of ``sample`` with the registered Middlebury weights (or the checkpoint ``weights``), and
+    its CPU seconds (cached).
 
     ``precision`` applies to the accurate net's FC layers (``"bfloat16"``: see mccnn_accurate)."""
     from stereodepth.learned.mccnn.cost import mccnn_accurate, mccnn_fast
 
     fn = {"fast": mccnn_fast, "accurate": mccnn_accurate}[net]
-    stem = f"{key.replace('/', '_')}_{net}"
+    stem = f"{key.replace('/', '_')}_{net}" + (f"_{Path(weights).stem}" if weights else "")
     if cache is not None and (cache / f"{stem}.npy").is_file():
         meta = json.loads((cache / f"{stem}.json").read_text())
         return CostVolume(np.load(cache / f"{stem}.npy"), meta["d_min"], meta["invalid_cost"]), meta["cpu_s"]
@@ -78,6 +79,8 @@ def mccnn_volume(net: str, key: str, sample, cache: Path | None, precision: str 
     left, right = to_gray(sample.left), to_gray(sample.right)  # the presets' colour = gray
     t0 = time.process_time()
     kwargs = {"precision": precision} if net == "accurate" else {}
+    if weights:
+        kwargs["weights"] = weights
     vol = fn(left, right, sample.max_disparity, sample.min_disparity, **kwargs)
     cpu = time.process_time() - t0
     if cache is not None:
@@ -130,9 +133,12 @@ def _cached(net: str, key: str, cache: Path | None) -> bool:
 
 
 def mccnn_rows(data: Path, nets: list[str], which: str, cache: Path | None,
-               cached_only: tuple[str, ...] = (), only: tuple[str, ...] = ()) -> list[dict]:
+               cached_only: tuple[str, ...] = (), only: tuple[str, ...] = (),
+               weights: dict[str, str] | None = None) -> list[dict]:
     """One row per (scene, method): score and CPU seconds. Nets in ``cached_only`` are skipped on the scenes
-    whose volume is not in ``cache`` yet (e.g. while a --precompute-only run is still computing it)."""
+    whose volume is not in ``cache`` yet (e.g. while a --precompute-only run is still computing it). ``weights``
+    maps a net to a checkpoint used instead of mccnn's (its rows are labelled with the file's name)."""
+    weights = weights or {}
     rows = []
     for key, sample, clean in mccnn_scenes(data, which):
         if only and key not in only:
@@ -152,8 +158,10 @@ def mccnn_rows(data: Path, nets: list[str], which: str, cache: Path | None,
                 continue  # the accurate net's CPU time is spent on the scenes that can be scored honestly
             if net in cached_only and not _cached(net, key, cache):
                 continue
-            volume, vol_cpu = mccnn_volume(net, key, sample, cache)
+            volume, vol_cpu = mccnn_volume(net, key, sample, cache, weights=weights.get(net))
             for name, config in mccnn_pipelines(net).items():
+                if net in weights:
+                    name = name.replace(f"mccnn-{net}", f"mccnn-{net} [{Path(weights[net]).name}]")
                 t0 = time.process_time()
                 disp = run_on_volume(config, volume, sample)
                 rows.append({**base, "method": name, "score": headline(sample, disp),
@@ -341,6 +349,8 @@ def main() -> None:
     ap.add_argument("--cached-only", default="", help="nets (e.g. accurate) to run only where their volume is cached")
     ap.add_argument("--trained", default=None, help="weights of a fast net trained here: score it on --held-out")
     ap.add_argument("--held-out", default="Adirondack,Motorcycle,Teddy", help="its held-out MiddEval3-Q scenes")
+    ap.add_argument("--accurate-weights", default=None,
+                    help="an accurate net's checkpoint (e.g. trained here) instead of mccnn's, for the mccnn rows")
     ap.add_argument("--part", choices=("mccnn", "networks", "training", "all"), default="mccnn",
                     help="mccnn rows, the end-to-end network rows (PSMNet), the GC-Net / RAFT-Stereo random-dot "
                          "training runs, or all")
@@ -360,13 +370,14 @@ def main() -> None:
         if args.part == "networks":
             return
     nets = [n for n in args.nets.split(",") if n]
+    weights = {"accurate": args.accurate_weights} if args.accurate_weights else {}
     if args.precompute_only:
         for key, sample, clean in mccnn_scenes(args.data, args.scenes):
             for net in nets:
                 if net == "accurate" and not clean:
                     continue
                 precision = args.kitti_precision if key.startswith("kitti") else "float32"
-                _, cpu = mccnn_volume(net, key, sample, args.volumes, precision)
+                _, cpu = mccnn_volume(net, key, sample, args.volumes, precision, weights.get(net))
                 print(f"{key} {net}: {cpu:.1f} CPU s", flush=True)
         return
     if args.trained:
@@ -377,7 +388,7 @@ def main() -> None:
         return
     rows = mccnn_rows(args.data, nets, args.scenes, args.volumes,
                       tuple(n for n in args.cached_only.split(",") if n),
-                      tuple(k for k in args.only.split(",") if k))
+                      tuple(k for k in args.only.split(",") if k), weights)
     table = ("Cells: score / CPU s per pair (score = bad-2 % over all GT pixels for Middlebury, D1-all % for "
              "KITTI; lower is better).\n\n" + mccnn_table(rows))
     print(table)

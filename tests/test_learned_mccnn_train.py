@@ -58,7 +58,8 @@ def test_training_lowers_the_loss_checkpoints_resume_and_onnx(tmp_path):
     torch.set_num_threads(1)
     scenes = [_scene(seed=i) for i in range(2)]
     out = tmp_path / "fast.pt"
-    cfg = TrainConfig(steps=40, batch=32, examples_per_epoch=640, checkpoint_every=20, augment=False, seed=1)
+    cfg = TrainConfig(steps=40, batch=32, examples_per_epoch=640, checkpoint_every=20, augment=False, seed=1,
+                      dense=False, loss="bce", lr_decay_at=1.0)
     res = train(scenes, out, cfg)
     losses = res["losses"]
     assert len(losses) == 40 and np.mean(losses[-10:]) < 0.8 * np.mean(losses[:10])
@@ -81,9 +82,11 @@ def test_training_lowers_the_loss_checkpoints_resume_and_onnx(tmp_path):
 def test_accurate_hinge_runs_and_resume_refuses_other_files(tmp_path):
     scenes = [_scene()]
     res = train(scenes, tmp_path / "acc.pt", TrainConfig(architecture="mccnn_accurate", steps=3, batch=8,
-                                                         examples_per_epoch=24, augment=True))
+                                                         examples_per_epoch=24, augment=True, dense=False,
+                                                         loss="hinge"))
     assert res["steps"] == 3 and all(np.isfinite(res["losses"]))
-    dense = train([_scene(seed=2)], tmp_path / "dense.pt", TrainConfig(steps=12, batch=64, dense=True, crop=(30, 60),
+    # the defaults: crops, the paper's hinge loss and Middlebury offsets
+    dense = train([_scene(seed=2)], tmp_path / "dense.pt", TrainConfig(steps=12, batch=64, crop=(30, 60),
                                                                       augment=False, lr=3e-3))
     assert dense["steps"] == 12 and np.mean(dense["losses"][-4:]) < np.mean(dense["losses"][:4])
     from stereodepth.errors import ConfigError, FileFormatError
@@ -169,3 +172,11 @@ def test_dense_crops_spread_the_batch_and_the_learning_rate_drops(tmp_path, monk
     res = train([_scene(seed=3), _scene(seed=4)], tmp_path / "d.pt", cfg)
     assert res["steps"] == 4 and seen == [90] * 4  # 3 crops x 30 triplets
     assert rates == [1e-3, 1e-3, 1e-4, 1e-4]
+
+
+def test_defaults_follow_the_paper():
+    fast, acc = TrainConfig(), TrainConfig(architecture="mccnn_accurate")
+    assert (fast.loss_name(), acc.loss_name()) == ("hinge", "bce")
+    assert (fast.neg_range(), acc.neg_range()) == ((1.5, 6.0), (1.5, 18.0))
+    assert TrainConfig(neg=(4.0, 10.0)).neg_range() == (4.0, 10.0)
+    assert fast.dense and fast.crops == 4 and fast.lr_decay_at == 0.8

@@ -24,19 +24,22 @@ def train_mccnn(
     hold_out: list[str] = typer.Option(None, "--hold-out", help="Scene names to leave out (repeatable), e.g. "
                                                                 "Adirondack; a MiddEval3 name also leaves out its "
                                                                 "variants (Motorcycle: MotorcycleE)."),
-    steps: int = typer.Option(2000, "--steps", help="Optimisation steps."),
-    batch: int = typer.Option(128, "--batch", help="Examples per step."),
+    steps: int = typer.Option(6000, "--steps", help="Optimisation steps."),
+    batch: int = typer.Option(None, "--batch", help="Examples per step (default 4096 from crops, 128 patches)."),
     examples: int = typer.Option(25600, "--examples-per-epoch", help="Examples mined per epoch."),
     lr: float = typer.Option(1e-3, "--lr", help="Adam learning rate."),
-    loss: str = typer.Option(None, "--loss", help="bce or hinge (default: bce for fast, hinge for accurate)."),
+    loss: str = typer.Option(None, "--loss", help="bce or hinge (default, as the paper: hinge for fast, bce for "
+                                                   "accurate)."),
     no_augment: bool = typer.Option(False, "--no-augment", help="Plain crops, no random affine/photometric map."),
-    dense: bool = typer.Option(False, "--dense", help="Read the examples from the features of image crops "
-                                                      "(shared convolutions, ~20x cheaper per example)."),
-    crops: int = typer.Option(1, "--crops", help="Dense mode: crops per step (each from a random scene)."),
+    dense: bool = typer.Option(True, "--dense/--patches", help="Read the examples from the features of image "
+                                                               "crops (shared convolutions, ~20x cheaper per "
+                                                               "example; default) or cut 11x11 patches with the "
+                                                               "paper's affine augmentation."),
+    crops: int = typer.Option(4, "--crops", help="Dense mode: crops per step (each from a random scene)."),
     crop: str = typer.Option("64x160", "--crop", help="Dense mode: crop size ROWSxCOLS."),
-    neg: str = typer.Option("4,10", "--neg", help="Negative offsets A,B px (the paper: 4,10 for KITTI, 1.5,6 "
-                                                  "for Middlebury fast, 1.5,18 accurate)."),
-    lr_decay_at: float = typer.Option(1.0, "--lr-decay-at", help="Fraction of --steps after which the learning "
+    neg: str = typer.Option(None, "--neg", help="Negative offsets A,B px (default, as the paper for Middlebury: "
+                                                "1.5,6 fast, 1.5,18 accurate; KITTI: 4,10)."),
+    lr_decay_at: float = typer.Option(0.8, "--lr-decay-at", help="Fraction of --steps after which the learning "
                                                                  "rate drops 10x (1 = never)."),
     seed: int = typer.Option(0, "--seed"),
     max_minutes: float = typer.Option(None, "--max-minutes", help="Stop (with a checkpoint) after this long."),
@@ -44,7 +47,10 @@ def train_mccnn(
     onnx: Path = typer.Option(None, "--onnx", help="Also export the trained fast net's features as ONNX here."),
     curve: Path = typer.Option(None, "--curve", help="Write the loss curve as SVG here."),
 ) -> None:
-    """Mine patch pairs from the ground truth, train, checkpoint; optionally export ONNX and a loss curve."""
+    """Mine training examples from the ground truth, train, checkpoint; optionally export ONNX and a loss curve.
+
+    The defaults are the measured run (benchmarks/RESULTS.md): about 40 minutes on 2 CPU cores for the fast net.
+    """
     from ..datasets.discover import discover
     from ..datasets.middlebury2014 import scene_family
     from ..errors import ConfigError
@@ -55,8 +61,8 @@ def train_mccnn(
     if onnx is not None and arch != "fast":
         raise ConfigError("--onnx exports the fast net only")
     rows_cols = _numbers(crop, "x", "--crop", int)
-    neg_range = _numbers(neg, ",", "--neg", float)
-    if not 0 < neg_range[0] < neg_range[1]:
+    neg_range = None if neg is None else _numbers(neg, ",", "--neg", float)
+    if neg_range is not None and not 0 < neg_range[0] < neg_range[1]:
         raise ConfigError(f"--neg needs 0 < A < B, got {neg}")
     if min(rows_cols) < 16 or crops < 1:
         raise ConfigError("--crop needs at least 16x16 and --crops at least 1")
@@ -69,6 +75,8 @@ def train_mccnn(
     samples = [r.load() for r in refs]
     console.print(f"training mccnn_{arch} on {len(samples)} scenes: {', '.join(r.name for r in refs)}",
                   highlight=False, soft_wrap=True)
+    if batch is None:
+        batch = 4096 if dense else 128
     cfg = TrainConfig(architecture=f"mccnn_{arch}", steps=steps, batch=batch, examples_per_epoch=examples, lr=lr,
                       loss=loss, augment=not no_augment, seed=seed, dense=dense, crop=rows_cols, crops=crops,
                       neg=neg_range, lr_decay_at=lr_decay_at,

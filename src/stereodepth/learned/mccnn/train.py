@@ -1,14 +1,17 @@
 """Training MC-CNN from patch pairs (Žbontar & LeCun, JMLR 2016, section 3), with checkpoints and resume.
 
-Each step draws a batch of (reference, positive, negative) examples (:mod:`.patches`) and minimises
+Each step draws a batch of (reference, positive, negative) examples and minimises, as the paper does,
 
-- fast, ``loss="bce"`` (default): binary cross-entropy of the cosine mapped to (0, 1), ``p = (1 + s) / 2``,
-  target 1 for the positive and 0 for the negative pair;
-- accurate, ``loss="hinge"`` (default): ``max(0, m + s_neg - s_pos)``, margin m = 0.2, on the sigmoid outputs.
+- fast, ``loss="hinge"`` (default): ``max(0, m + s_neg - s_pos)``, margin m = 0.2, on the cosines;
+- accurate, ``loss="bce"`` (default): binary cross-entropy of the sigmoid outputs, target 1 for the positive and
+  0 for the negative pair (on the fast net, of the cosine mapped to (0, 1), ``p = (1 + s) / 2``).
 
-(The paper pairs them the other way round: hinge for fast, BCE for accurate; both losses work for both nets.)
-The optimizer is Adam (the paper used SGD with momentum 0.9; Adam converges in far fewer steps, which matters
-for a CPU run). Examples are mined afresh for every epoch from the training scenes.
+The examples come from crops by default (``dense``: the features of a few image crops are computed once and every
+usable pixel of them gives a triplet) or as separate 11x11 patches with the paper's affine augmentation
+(:mod:`.patches`, mined afresh every epoch). The optimizer is Adam (the paper used SGD with momentum 0.9; Adam
+converges in far fewer steps, which matters for a CPU run), with the paper's 10x drop of the learning rate near
+the end. The defaults are the run measured in benchmarks/RESULTS.md (6000 steps of 4096 triplets from 4 crops of
+64x160, about 40 minutes on 2 CPU cores for the fast net).
 
 A checkpoint is ``{"model", "optimizer", "architecture", "step", "losses", "config"}`` written atomically every
 ``checkpoint_every`` steps and at the end; :func:`train` with ``resume=True`` continues from it (weights, optimizer
@@ -41,9 +44,10 @@ class TrainConfig:
         batch: examples per step.
         examples_per_epoch: examples mined per epoch (then reshuffled batches are drawn from them).
         lr: Adam learning rate.
-        loss: ``"bce"`` or ``"hinge"``; None = bce for fast, hinge for accurate.
+        loss: ``"bce"`` or ``"hinge"``; None = the paper's: hinge for fast, bce for accurate.
         margin: hinge margin.
-        pos, neg: positive offset bound and negative offset range (px).
+        pos, neg: positive offset bound and negative offset range (px); neg None = the paper's Middlebury
+            range, 1.5-6 px for fast and 1.5-18 px for accurate (KITTI: 4-10).
         augment: use the paper's augmentation.
         seed: random seed (examples, initial weights, batch order).
         checkpoint_every: steps between checkpoints.
@@ -60,26 +64,31 @@ class TrainConfig:
     """
 
     architecture: str = "mccnn_fast"
-    steps: int = 2000
-    batch: int = 128
+    steps: int = 6000
+    batch: int = 4096
     examples_per_epoch: int = 25600
     lr: float = 1e-3
     loss: str | None = None
     margin: float = 0.2
     pos: float = 0.5
-    neg: tuple[float, float] = (4.0, 10.0)
+    neg: tuple[float, float] | None = None
     augment: bool = True
     seed: int = 0
     checkpoint_every: int = 200
     max_seconds: float | None = None
-    dense: bool = False
+    dense: bool = True
     crop: tuple[int, int] = (64, 160)
-    crops: int = 1
-    lr_decay_at: float = 1.0
+    crops: int = 4
+    lr_decay_at: float = 0.8
     extra: dict = field(default_factory=dict)
 
+    def neg_range(self) -> tuple[float, float]:
+        if self.neg is not None:
+            return tuple(self.neg)
+        return (1.5, 6.0) if self.architecture == "mccnn_fast" else (1.5, 18.0)
+
     def loss_name(self) -> str:
-        name = self.loss or ("bce" if self.architecture == "mccnn_fast" else "hinge")
+        name = self.loss or ("hinge" if self.architecture == "mccnn_fast" else "bce")
         if name not in ("bce", "hinge"):
             raise ConfigError(f"loss must be 'bce' or 'hinge', got {name!r}")
         return name
@@ -108,7 +117,8 @@ def _dense_loss(torch, net, prepared, rng, cfg: TrainConfig):
         sl = (slice(y0, y0 + ch), slice(x0, x0 + cw))
         d = gt[sl]
         xs = np.arange(cw)[None, :].repeat(ch, 0)
-        ok = np.isfinite(d) & (d > 0) & (xs - d - cfg.neg[1] - 1 >= 0) & (xs - d + cfg.neg[1] + 1 < cw)
+        reach = cfg.neg_range()[1] + 1
+        ok = np.isfinite(d) & (d > 0) & (xs - d - reach >= 0) & (xs - d + reach < cw)
         ys_ok, xs_ok = np.nonzero(ok)
         if len(ys_ok) < 8:
             continue
@@ -117,7 +127,7 @@ def _dense_loss(torch, net, prepared, rng, cfg: TrainConfig):
         n = len(py)
         dd = d[py, px]
         xp = np.rint(px - dd + rng.uniform(-cfg.pos, cfg.pos, n)).astype(np.int64)
-        xn = np.rint(px - dd + rng.choice((-1.0, 1.0), n) * rng.uniform(*cfg.neg, n)).astype(np.int64)
+        xn = np.rint(px - dd + rng.choice((-1.0, 1.0), n) * rng.uniform(*cfg.neg_range(), n)).astype(np.int64)
         left, right = gl[sl], gr[sl]
         if cfg.augment:
             a = Augmentation()
@@ -222,7 +232,7 @@ def train(samples, out: str | os.PathLike, config: TrainConfig | None = None, *,
                 _save(torch, out, net, opt, step, losses, cfg, rng)
             continue
         if pool is None or cursor + cfg.batch > len(order):
-            pool = torch.from_numpy(mine_examples(samples, cfg.examples_per_epoch, rng, cfg.pos, cfg.neg, augment))
+            pool = torch.from_numpy(mine_examples(samples, cfg.examples_per_epoch, rng, cfg.pos, cfg.neg_range(), augment))
             order = rng.permutation(len(pool))
             cursor = 0
         batch = pool[torch.from_numpy(order[cursor:cursor + cfg.batch])]
@@ -262,14 +272,16 @@ def export_onnx(net, path: str | os.PathLike) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
-def loss_curve_svg(losses, path: str | os.PathLike, window: int = 50) -> Path:
-    """An SVG line chart of the per-step loss and its running mean over ``window`` steps."""
+def loss_curve_svg(losses, path: str | os.PathLike, window: int = 50, max_points: int = 600) -> Path:
+    """An SVG line chart of the per-step loss and its running mean over ``window`` steps (each line drawn
+    through at most about ``max_points`` of its points)."""
     from ...bench.svg import line_chart
 
     y = np.asarray(losses, float)
-    steps = list(range(1, len(y) + 1))
+    steps = np.arange(1, len(y) + 1)
     smooth = np.convolve(y, np.ones(window) / window, mode="valid") if len(y) >= window else y
-    series = {"loss": (steps, y.tolist()),
-              f"mean of {window}": (steps[len(y) - len(smooth):], smooth.tolist())}
+    every = max(1, len(y) // max_points)  # a long run keeps a readable file: every k-th point of each line
+    series = {"loss": (steps[::every].tolist(), y[::every].tolist()),
+              f"mean of {window}": (steps[len(y) - len(smooth):][::every].tolist(), smooth[::every].tolist())}
     svg = line_chart(series, "MC-CNN training loss", "step", "loss")
     return atomic_write_bytes(path, svg.encode())
