@@ -160,3 +160,27 @@ def test_cli_unknown_network_method_is_refused(tmp_path):
                                       "--method", "nosuchnet"])
     assert result.exit_code == 2 and "nosuchnet" in result.output
     assert len(result.output.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+def test_interrupts_are_held_back_until_the_result_is_in():
+    import os
+    import signal
+
+    from stereodepth.batch.runner import _interrupts_deferred
+
+    steps = []
+    with pytest.raises(KeyboardInterrupt):
+        with _interrupts_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            steps.append("after the signal")  # still inside: nothing was raised here
+    assert steps == ["after the signal"]
+    seen = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(signum))
+    try:
+        with _interrupts_deferred():
+            os.kill(os.getpid(), signal.SIGTERM)
+            assert seen == []
+        assert seen == [signal.SIGTERM]  # delivered to the handler it had, once the block ended
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGTERM, previous)

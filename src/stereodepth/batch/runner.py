@@ -13,7 +13,10 @@ Where the work runs: ``workers=0`` in this process, one item after the other; by
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
@@ -141,6 +144,32 @@ def _pipeline(pipeline: "Pipeline | None", preset: str, config: str | os.PathLik
     return Pipeline.from_toml(config) if config is not None else Pipeline.preset(preset)
 
 
+@contextlib.contextmanager
+def _interrupts_deferred():
+    """Hold SIGINT and SIGTERM back until the block ends, then deliver them to the handlers they had.
+
+    ``Future.result()`` waits in distributed's ``sync``; an interrupt raised there before it has started its
+    coroutine makes the loop thread log a NameError traceback (distributed.utils.sync's ``cancel``). The block is
+    short (the future has finished) except when Dask recomputes a lost result. No-op outside the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: caught.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for sig in dict.fromkeys(caught):
+            handler = previous[sig]
+            if callable(handler):
+                handler(sig, None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(sig)
+
+
 def _connect(scheduler: str | None, workers: int | None, threads_per_worker: int):
     try:
         from dask.distributed import Client, LocalCluster
@@ -250,7 +279,8 @@ def run(inputs: list[str | os.PathLike], output: str | os.PathLike, *, preset: s
                 try:
                     # A result held by a worker that died since it finished is "lost": result() waits for Dask
                     # to recompute it instead of reading the status at the instant as_completed saw it.
-                    record = future.result()
+                    with _interrupts_deferred():
+                        record = future.result()
                     record["attempts"] = None  # Dask retries (and reruns after a lost worker) are not counted
                 except Exception as exc:  # noqa: BLE001 - the item's own error, recorded; the others go on
                     record = _failed(item, digests[item.name], exc, retries + 1, time.perf_counter() - started)
