@@ -162,25 +162,24 @@ def test_cli_unknown_network_method_is_refused(tmp_path):
     assert len(result.output.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
 
 
-def test_interrupts_are_held_back_until_the_result_is_in():
-    import os
-    import signal
 
-    from stereodepth.batch.runner import _interrupts_deferred
+def test_the_sync_cancel_traceback_of_distributed_is_filtered_and_nothing_else():
+    import logging
 
-    steps = []
-    with pytest.raises(KeyboardInterrupt):
-        with _interrupts_deferred():
-            os.kill(os.getpid(), signal.SIGINT)
-            steps.append("after the signal")  # still inside: nothing was raised here
-    assert steps == ["after the signal"]
-    seen = []
-    previous = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(signum))
-    try:
-        with _interrupts_deferred():
-            os.kill(os.getpid(), signal.SIGTERM)
-            assert seen == []
-        assert seen == [signal.SIGTERM]  # delivered to the handler it had, once the block ended
-        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    from stereodepth.batch.runner import _drop_sync_cancel_error
+
+    def record(msg, exc):
+        try:
+            raise exc
+        except Exception as e:  # noqa: BLE001
+            info = (type(e), e, e.__traceback__)
+        return logging.LogRecord("tornado.application", logging.ERROR, "x", 1, msg, None, info)
+
+    bug = record("Exception in callback functools.partial(<function sync.<locals>.cancel at 0x7f>)",
+                 NameError("cannot access free variable 'future'"))
+    assert not _drop_sync_cancel_error(bug)
+    assert _drop_sync_cancel_error(record("Exception in callback functools.partial(<function sync.<locals>.cancel>)",
+                                          ValueError("other")))
+    assert _drop_sync_cancel_error(record("Exception in callback other()", NameError("x")))
+    assert _drop_sync_cancel_error(logging.LogRecord("tornado.application", logging.ERROR, "x", 1, "plain", None,
+                                                     None))

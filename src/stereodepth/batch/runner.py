@@ -13,10 +13,8 @@ Where the work runs: ``workers=0`` in this process, one item after the other; by
 
 from __future__ import annotations
 
-import contextlib
+import logging
 import os
-import signal
-import threading
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
@@ -144,30 +142,13 @@ def _pipeline(pipeline: "Pipeline | None", preset: str, config: str | os.PathLik
     return Pipeline.from_toml(config) if config is not None else Pipeline.preset(preset)
 
 
-@contextlib.contextmanager
-def _interrupts_deferred():
-    """Hold SIGINT and SIGTERM back until the block ends, then deliver them to the handlers they had.
-
-    ``Future.result()`` waits in distributed's ``sync``; an interrupt raised there before it has started its
-    coroutine makes the loop thread log a NameError traceback (distributed.utils.sync's ``cancel``). The block is
-    short (the future has finished) except when Dask recomputes a lost result. No-op outside the main thread."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous = {sig: signal.signal(sig, lambda signum, frame: caught.append(signum))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        for sig in dict.fromkeys(caught):
-            handler = previous[sig]
-            if callable(handler):
-                handler(sig, None)
-            elif handler == signal.SIG_DFL:
-                signal.raise_signal(sig)
+def _drop_sync_cancel_error(record) -> bool:
+    """Logging filter: False for the traceback distributed's ``sync()`` logs when an interrupt (Ctrl-C, or SIGTERM
+    turned into one by ``stereodepth batch``) lands before its coroutine has started: its ``cancel`` callback then
+    reads an unset variable (NameError in distributed.utils.sync.<locals>.cancel). Nothing is lost; the interrupt
+    itself goes on as usual."""
+    exc = record.exc_info[1] if record.exc_info else None
+    return not (isinstance(exc, NameError) and "cancel" in record.getMessage() and "sync" in record.getMessage())
 
 
 def _connect(scheduler: str | None, workers: int | None, threads_per_worker: int):
@@ -175,6 +156,9 @@ def _connect(scheduler: str | None, workers: int | None, threads_per_worker: int
         from dask.distributed import Client, LocalCluster
     except ImportError:
         raise MissingExtraError('batch runs need dask.distributed: pip install "stereodepth[dask]"') from None
+    tornado_log = logging.getLogger("tornado.application")
+    if _drop_sync_cancel_error not in tornado_log.filters:
+        tornado_log.addFilter(_drop_sync_cancel_error)
     if scheduler is not None:
         try:
             return Client(scheduler, timeout="5s"), None
@@ -279,8 +263,7 @@ def run(inputs: list[str | os.PathLike], output: str | os.PathLike, *, preset: s
                 try:
                     # A result held by a worker that died since it finished is "lost": result() waits for Dask
                     # to recompute it instead of reading the status at the instant as_completed saw it.
-                    with _interrupts_deferred():
-                        record = future.result()
+                    record = future.result()
                     record["attempts"] = None  # Dask retries (and reruns after a lost worker) are not counted
                 except Exception as exc:  # noqa: BLE001 - the item's own error, recorded; the others go on
                     record = _failed(item, digests[item.name], exc, retries + 1, time.perf_counter() - started)
