@@ -85,6 +85,10 @@ def test_killed_worker_loses_nothing_and_repeats_nothing(data_root, tmp_path, cl
     client = Client(address, timeout="30s")
     try:
         client.wait_for_workers(2, timeout=90)
+        # compile the kernels on both workers first: on a cold Numba cache one worker can still be compiling its
+        # first pair when the other has finished 25, and would die without a record of its own
+        warm = np.ascontiguousarray(read_image(tmp_path / "in" / "c000_l.png"))
+        client.run(match, warm, warm, MAX_D)
         seen = []
 
         def on_record(record, done, total):
