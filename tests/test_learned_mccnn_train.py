@@ -180,3 +180,39 @@ def test_defaults_follow_the_paper():
     assert (fast.neg_range(), acc.neg_range()) == ((1.5, 6.0), (1.5, 18.0))
     assert TrainConfig(neg=(4.0, 10.0)).neg_range() == (4.0, 10.0)
     assert fast.dense and fast.crops == 4 and fast.lr_decay_at == 0.8
+
+
+def test_init_fine_tunes_from_given_weights_and_refuses_another_architecture(tmp_path):
+    from stereodepth.cli.app import app
+    from stereodepth.learned.mccnn.nets import build
+
+    torch.manual_seed(5)
+    start = build("mccnn_fast")
+    with torch.no_grad():
+        for p in start.parameters():
+            p.add_(0.5)  # far from what seed 0's random initialisation gives
+    init = tmp_path / "start.pt"
+    torch.save({"model": start.state_dict()}, init)  # mccnn's layout
+    scenes = [_scene(seed=6)]
+    cfg = TrainConfig(steps=2, batch=32, crop=(24, 40), augment=False, lr=1e-5)
+    res = train(scenes, tmp_path / "ft.pt", cfg, init=init)
+    tuned = res["network"].state_dict()
+    fresh = train(scenes, tmp_path / "fresh.pt", cfg)["network"].state_dict()
+    for name, value in start.state_dict().items():
+        # two tiny steps from the given weights stay next to them, far from a random start
+        assert (tuned[name] - value).abs().max() < 1e-3, name
+        assert (fresh[name] - value).abs().max() > 0.1, name
+    with pytest.raises(InvalidInputError, match="mccnn_accurate"):
+        train(scenes, tmp_path / "acc.pt", TrainConfig(architecture="mccnn_accurate", steps=1), init=init)
+    assert not (tmp_path / "acc.pt").exists()
+    with pytest.raises(InvalidInputError, match="resume"):
+        train(scenes, tmp_path / "ft.pt", cfg, init=init, resume=True)
+    runner = CliRunner()
+    from bench_fixtures import middlebury2014_scene
+
+    middlebury2014_scene(tmp_path / "data" / "SceneA")
+    for extra, message in ((["--init", str(tmp_path / "missing.pt")], "not found"),
+                           (["--init", str(init), "--resume"], "--resume")):
+        out = tmp_path / "cli.pt"
+        r = runner.invoke(app, ["train", "mccnn", "--data", str(tmp_path / "data"), "--out", str(out), *extra])
+        assert r.exit_code == 2 and message in r.output and not out.exists(), r.output

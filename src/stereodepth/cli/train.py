@@ -44,6 +44,9 @@ def train_mccnn(
     seed: int = typer.Option(0, "--seed"),
     max_minutes: float = typer.Option(None, "--max-minutes", help="Stop (with a checkpoint) after this long."),
     resume: bool = typer.Option(False, "--resume", help="Continue the checkpoint at --out."),
+    init: str = typer.Option(None, "--init", help="Start from these weights (registry name, e.g. "
+                                                  "mccnn-accurate-middlebury, or file) instead of random ones: "
+                                                  "fine-tuning."),
     onnx: Path = typer.Option(None, "--onnx", help="Also export the trained fast net's features as ONNX here."),
     curve: Path = typer.Option(None, "--curve", help="Write the loss curve as SVG here."),
 ) -> None:
@@ -81,7 +84,9 @@ def train_mccnn(
                       loss=loss, augment=not no_augment, seed=seed, dense=dense, crop=rows_cols, crops=crops,
                       neg=neg_range, lr_decay_at=lr_decay_at,
                       max_seconds=None if max_minutes is None else 60.0 * max_minutes)
-    result = train(samples, out, cfg, resume=resume,
+    if init is not None and resume:
+        raise ConfigError("--init and --resume exclude each other (--resume continues its own weights)")
+    result = train(samples, out, cfg, resume=resume, init=init,
                    log=lambda step, value: console.print(f"step {step}: loss {value:.4f}", highlight=False))
     console.print(f"{result['steps']} steps; checkpoint {result['path']}", highlight=False, soft_wrap=True)
     if curve is not None:

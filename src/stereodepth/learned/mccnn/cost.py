@@ -37,15 +37,20 @@ ACCURATE_WEIGHTS = "mccnn-accurate-middlebury"
 ONNX_WEIGHTS = "mccnn-fast-int8-onnx"
 
 
+def pretrained_state(weights: str | os.PathLike, net, architecture: str):
+    """The state dict in ``weights`` (registry name or file: mccnn's checkpoints, their "model" entry, or ours),
+    checked against ``net``'s parameter names and shapes (InvalidInputError naming the mismatches)."""
+    state = load_checkpoint(resolve(weights), strip_prefix="module.")
+    check_state_dict(state, {k: tuple(v.shape) for k, v in net.state_dict().items()}, architecture)
+    return state
+
+
 @functools.lru_cache(maxsize=8)
 def _network(path: str, mtime: float, architecture: str, device: str):
     from .nets import build
 
     net = build(architecture)
-    state = load_checkpoint(path, strip_prefix="module.")  # the "model" entry of mccnn's checkpoints
-    expected = {k: tuple(v.shape) for k, v in net.state_dict().items()}
-    check_state_dict(state, expected, architecture)
-    net.load_state_dict(state)
+    net.load_state_dict(pretrained_state(path, net, architecture))
     return net.eval().to(device)
 
 

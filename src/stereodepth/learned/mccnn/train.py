@@ -28,9 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import ConfigError, FileFormatError
+from ...errors import ConfigError, FileFormatError, InvalidInputError
 from ...io.atomic import atomic_write_bytes
 from ..extra import require_torch
+from .cost import pretrained_state
 from .patches import Augmentation, mine_examples
 
 
@@ -164,12 +165,14 @@ def _save(torch, path: Path, net, opt, step, losses, cfg, rng) -> None:
 
 
 def train(samples, out: str | os.PathLike, config: TrainConfig | None = None, *, resume: bool = False,
-          log=None) -> dict:
+          init: str | os.PathLike | None = None, log=None) -> dict:
     """Train an MC-CNN on ``samples`` (objects with left, right, gt, masks), writing checkpoints to ``out``.
 
     Returns ``{"path", "steps", "losses"}`` (the mean loss of every step). ``resume=True`` continues the
-    checkpoint at ``out`` (same architecture; its steps count towards ``config.steps``). ``log(step, loss)`` is
-    called every 50 steps.
+    checkpoint at ``out`` (same architecture; its steps count towards ``config.steps``). ``init`` (registry name
+    or file of weights of the same architecture) starts from those weights instead of random ones: fine-tuning,
+    e.g. mccnn's Middlebury net on the scale and scenes it will be used on. ``log(step, loss)`` is called every
+    50 steps.
     """
     torch = require_torch("MC-CNN training")
     from .nets import build
@@ -181,6 +184,10 @@ def train(samples, out: str | os.PathLike, config: TrainConfig | None = None, *,
     rng = np.random.default_rng(cfg.seed)
     torch.manual_seed(cfg.seed)
     net = build(cfg.architecture)
+    if init is not None:
+        if resume:
+            raise InvalidInputError("init and resume exclude each other: resume continues its own weights")
+        net.load_state_dict(pretrained_state(init, net, cfg.architecture))
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     step, losses = 0, []
     if resume:
