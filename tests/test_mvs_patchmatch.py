@@ -36,12 +36,35 @@ def test_patchmatch_recovers_slanted_planes(planes):
     np.testing.assert_array_equal(res.depth, again.depth)  # deterministic
 
 
+def _window_leaves_every_source(r, i, margin):
+    """Pixels of view i seen by another view but within ``margin`` px of the border in every other view."""
+    z = r.depths[i]
+    h, w = z.shape
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    rays = np.stack([u, v, np.ones_like(u)], -1) @ np.linalg.inv(r.K).T
+    X = (rays * np.where(np.isfinite(z), z, 1.0)[..., None] - r.ts[i]) @ r.Rs[i]
+    inside = np.zeros(z.shape, bool)
+    for j in range(len(r.Rs)):
+        if j != i:
+            p = (X @ r.Rs[j].T + r.ts[j]) @ r.K.T
+            uu, vv = p[..., 0] / p[..., 2], p[..., 1] / p[..., 2]
+            inside |= (uu >= margin) & (uu <= w - 1 - margin) & (vv >= margin) & (vv <= h - 1 - margin)
+    return covisible(r, i) & ~inside
+
+
 def test_patchmatch_outer_views_use_the_sources_that_see_them(planes):
     # the end views of the arc: near the image side only one or two sources see the window; the best-k mean
-    # over the sources that see it keeps those pixels (0.82-0.84 when out-of-image sources counted as cost 2)
+    # over the sources that see it keeps those pixels (0.82-0.84 when out-of-image sources counted as cost 2,
+    # 0.90 when only sources that see the whole window counted)
     scene = as_scene(planes)
     for i, src in ((0, [1, 2, 3, 4]), (4, [3, 2, 1, 0])):
-        assert _within(planes, i, patchmatch_view(scene, i, src, FAST).depth, 0.005) > 0.87
+        depth = patchmatch_view(scene, i, src, FAST).depth
+        assert _within(planes, i, depth, 0.005) > 0.93
+        # where the window leaves every source, the sources that see most of it decide (0.39-0.40 without them)
+        band = _window_leaves_every_source(planes, i, FAST.radius * 1.5 + 0.5)
+        assert band.sum() > 1000
+        rel = np.abs(depth - planes.depths[i]) / planes.depths[i]
+        assert np.mean(np.where(np.isfinite(rel), rel, 1.0)[band] < 0.005) > 0.75
 
 
 def test_patchmatch_scene_geometric_pass():

@@ -4,8 +4,9 @@ Per reference pixel p the state is a plane: z-depth ``z`` and unit normal ``n`` 
 camera). For source s with relative pose (R_s, t_s) the plane maps a reference pixel q to ``H_s q`` with
 ``H_s = A_s - b_s mᵀ``, ``A_s = K_s R_s K_r⁻¹``, ``b_s = K_s t_s``, ``m = nᵀ K_r⁻¹ / d`` and ``d = -z nᵀK_r⁻¹p``
 (mvs/homography.py). The cost of a source is 1 - NCC with bilateral weights over a window sampled every
-``step`` pixels (a source that sees less than MIN_SHARE of the window weight
-costs 2); the pixel's cost is the mean of the best ``k`` source costs.
+``step`` pixels; the pixel's cost is the mean of the best ``k`` costs of the sources that see the whole window
+(MIN_SHARE of its weight). Where no source does (near the border of the views that see the pixel), the sources
+that see at least PARTIAL_SHARE of it count instead, each with the NCC over the part it sees.
 """
 
 from __future__ import annotations
@@ -16,7 +17,10 @@ from numba import njit, prange
 INVALID = 2.0
 #: the share of the window weight that must land inside a source image for it to count
 MIN_SHARE = 0.999
+#: the share that lets a source count where no source sees the whole window
+PARTIAL_SHARE = 0.5
 UNSEEN = 1e30  # a source's cost where the window falls outside it or it is flat: left out of the best-k mean
+PARTLY = 2e30  # UNSEEN, but PARTIAL_SHARE of the window lands in the source
 
 
 @njit(cache=True, inline="always")
@@ -72,31 +76,22 @@ def _bilinear(img, hs, ws, u, v):
             + fy * ((1 - fx) * img[y0 + 1, x0] + fx * img[y0 + 1, x0 + 1]))
 
 
-@njit(cache=True)
-def plane_cost(y, x, z, n0, n1, n2, ref, weights, mean, std, Kri, A, b, srcs, sizes, radius, step, best_k,
-               geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err, scratch):
-    """The cost of the plane (z, n) at reference pixel (x, y): mean of the best ``best_k`` source costs among
-    the sources that see the whole window."""
-    n_src = A.shape[0]
-    r0 = Kri[0, 0] * x + Kri[0, 1] * y + Kri[0, 2]
-    r1 = Kri[1, 1] * y + Kri[1, 2]
-    r2 = 1.0
-    nr = n0 * r0 + n1 * r1 + n2 * r2
-    if nr >= -1e-6 or z <= 0:
-        return INVALID
-    d = -z * nr
-    m0 = (n0 * Kri[0, 0]) / d
-    m1 = (n0 * Kri[0, 1] + n1 * Kri[1, 1]) / d
-    m2 = (n0 * Kri[0, 2] + n1 * Kri[1, 2] + n2) / d
-    h, w = ref.shape
-    mu_r = mean[y, x]
-    sd_r = std[y, x]
-    for s in range(n_src):
+def _source_cost_kernel(partial: bool):
+    """The per-source cost, compiled with ``partial`` fixed (the full-window variant, the hot one, without the
+    reference sums the partial one needs)."""
+
+    @njit(inline="always")
+    def source_cost(s, y, x, m0, m1, m2, ref, weights, mu_r, sd_r, A, b, srcs, sizes, radius, step):
+        """1 - weighted NCC of source s under the plane (m0, m1, m2); UNSEEN where less than MIN_SHARE of the
+        window weight lands in the source (PARTLY if PARTIAL_SHARE does) or a side is flat. ``partial``:
+        PARTIAL_SHARE is enough, with the reference statistics of the part the source sees."""
         hs, ws = sizes[s, 1], sizes[s, 0]
         sw = 0.0
         s1 = 0.0
         s2 = 0.0
         sr = 0.0
+        t1 = 0.0
+        t2 = 0.0
         sw_all = 0.0
         k = 0
         for dy in range(-radius, radius + 1, step):
@@ -122,17 +117,71 @@ def plane_cost(y, x, z, n0, n1, n2, ref, weights, mean, std, Kri, A, b, srcs, si
                 s1 += wt * v
                 s2 += wt * v * v
                 sr += wt * v * rv
-        c = UNSEEN
-        if sw >= MIN_SHARE * sw_all:  # enough of the window (by weight) lands in the source image
-            ms = s1 / sw
-            var_s = s2 / sw - ms * ms
-            if var_s > 1e-10 and sd_r > 1e-5:
-                ncc = (sr / sw - mu_r * ms) / (sd_r * np.sqrt(var_s))
-                c = 1.0 - min(max(ncc, -1.0), 1.0)
+                if partial:
+                    t1 += wt * rv
+                    t2 += wt * rv * rv
+        if sw < PARTIAL_SHARE * sw_all:
+            return UNSEEN
+        if not partial and sw < MIN_SHARE * sw_all:
+            return PARTLY
+        if partial:
+            mu_r = t1 / sw
+            sd_r = np.sqrt(max(t2 / sw - mu_r * mu_r, 0.0))
+        ms = s1 / sw
+        var_s = s2 / sw - ms * ms
+        if var_s <= 1e-10 or sd_r <= 1e-5:
+            return UNSEEN
+        ncc = (sr / sw - mu_r * ms) / (sd_r * np.sqrt(var_s))
+        return 1.0 - min(max(ncc, -1.0), 1.0)
+
+    return source_cost
+
+
+_full_window_cost = _source_cost_kernel(False)
+_partial_window_cost = _source_cost_kernel(True)
+
+
+@njit(cache=True)
+def plane_cost(y, x, z, n0, n1, n2, ref, weights, mean, std, Kri, A, b, srcs, sizes, radius, step, best_k,
+               geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err, scratch):
+    """The cost of the plane (z, n) at reference pixel (x, y): mean of the best ``best_k`` source costs among
+    the sources that see the whole window (or, if none does, most of it)."""
+    n_src = A.shape[0]
+    r0 = Kri[0, 0] * x + Kri[0, 1] * y + Kri[0, 2]
+    r1 = Kri[1, 1] * y + Kri[1, 2]
+    r2 = 1.0
+    nr = n0 * r0 + n1 * r1 + n2 * r2
+    if nr >= -1e-6 or z <= 0:
+        return INVALID
+    d = -z * nr
+    m0 = (n0 * Kri[0, 0]) / d
+    m1 = (n0 * Kri[0, 1] + n1 * Kri[1, 1]) / d
+    m2 = (n0 * Kri[0, 2] + n1 * Kri[1, 2] + n2) / d
+    mu_r = mean[y, x]
+    sd_r = std[y, x]
+    if sd_r <= 1e-5:
+        return INVALID
+    seen = 0
+    partly = 0
+    for partial in (False, True):
+        for s in range(n_src):
+            if partial:
+                c = _partial_window_cost(s, y, x, m0, m1, m2, ref, weights, mu_r, sd_r, A, b, srcs, sizes,
+                                         radius, step)
+            else:
+                c = _full_window_cost(s, y, x, m0, m1, m2, ref, weights, mu_r, sd_r, A, b, srcs, sizes, radius,
+                                      step)
+            if c < UNSEEN:
+                seen += 1
                 if geo:
                     c += lam * _reprojection_error(y, x, z, r0, r1, r2, s, src_depth, sizes, Rr, tr, Ks, Ksi, Kr,
                                                    max_err)
-        scratch[s] = c
+            elif c == PARTLY:
+                partly += 1
+            scratch[s] = c
+        # no source sees the whole window: those that see most of it count, each over the part it sees
+        if seen > 0 or partly == 0:
+            break
     # mean of the best_k smallest (insertion sort; n_src is small)
     for i in range(1, n_src):
         v = scratch[i]
