@@ -114,20 +114,18 @@ def test_the_clients_environment_reaches_the_command(daemon, pair, tmp_path):
 
 def test_ctrl_c_interrupts_the_command_without_a_partial_file(daemon, tmp_path):
     env, _, _ = daemon
-    small = scenes.fronto_parallel(d=12, height=120, width=160)
-    write_image(tmp_path / "sl.png", small.left)
-    write_image(tmp_path / "sr.png", small.right)
-    s = scenes.fronto_parallel(d=12, height=540, width=720)
+    s = scenes.fronto_parallel(d=12, height=360, width=480)
     write_image(tmp_path / "l.png", s.left)
     write_image(tmp_path / "r.png", s.right)
     # its kernels loaded first (on a fresh clone Numba would still be compiling them one second in)
-    warm = _run(["match", "sl.png", "sr.png", "-o", "warm.pfm", "-D", "8", "--preset", "slanted"], env, tmp_path)
+    warm = _run(["match", "l.png", "r.png", "-o", "warm.pfm", "-D", "8", "--preset", "slanted"], env, tmp_path)
     assert warm.returncode == 0, warm.stderr
-    # PatchMatch (`slanted`) takes about 9 s on this pair in the daemon; the interrupt comes one second in. (On a
-    # 3.5 s pair one fresh-clone run finished with 0: an interrupt can be swallowed, and the client repeats it
-    # only every 1.5 s.)
+    # PatchMatch (`slanted`) takes seconds on this pair; the interrupt comes one second in
+    # with SIGINT as a terminal delivers it: a suite started in the background (`... &`) ignores SIGINT, and the
+    # client would inherit that and let the command finish
     proc = subprocess.Popen([str(BIN), "match", "l.png", "r.png", "-o", "slow.pfm", "-D", "48", "--preset",
-                             "slanted"], env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                             "slanted"], env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=60) == 130, proc.stderr.read().decode()[-2000:]
