@@ -37,10 +37,11 @@ class Handler(http.server.BaseHTTPRequestHandler):
         else:
             self.send_response(200)
         body = data[start:]
+        # logged before the body goes out: the client may be done (and the test reading the log) as soon as it is
+        self.log.append((name, rng, len(body)))
         self.send_header("Content-Length", str(len(body)))
         self.end_headers()
         self.wfile.write(body)
-        self.log.append((name, rng, len(body)))
 
     def log_message(self, *args):
         pass
