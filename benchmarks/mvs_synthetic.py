@@ -7,7 +7,7 @@ depth) whose depth is within 0.5 % of the true depth (a pixel without depth coun
 all views; and the wall time per depth map.
 
 Usage: PYTHONPATH=src python benchmarks/mvs_synthetic.py [--sizes 128x96,256x192] [--scenes planes,box]
-       [--methods patchmatch,planesweep] [--radius R] [--tol 0.005]
+       [--methods patchmatch,planesweep] [--radius R] [--shifted-passes N] [--tol 0.005]
 """
 
 from __future__ import annotations
@@ -37,11 +37,12 @@ def within(rendered, i: int, depth: np.ndarray, tol: float) -> tuple[int, int]:
     return int(np.sum(good & seen)), int(seen.sum())
 
 
-def run(method: str, rendered, radius: int | None) -> tuple[dict[int, np.ndarray], float]:
+def run(method: str, rendered, radius: int | None, shifted_passes: int = 0) -> tuple[dict[int, np.ndarray], float]:
     scene = as_scene(rendered)
     t0 = time.perf_counter()
     if method == "patchmatch":
-        params = PatchMatchParams(radius=radius, step=1 if radius is not None else None)
+        params = PatchMatchParams(radius=radius, step=1 if radius is not None else None,
+                                  shifted_passes=shifted_passes)
         depths = {i: r.depth for i, r in patchmatch_scene(scene, params).items()}
     else:
         depths = {i: plane_sweep_depth(scene, i, select_source_views(scene, i, 4), n_depths=256,
@@ -55,6 +56,7 @@ def main() -> None:
     ap.add_argument("--scenes", default="planes,box")
     ap.add_argument("--methods", default="patchmatch,planesweep")
     ap.add_argument("--radius", type=int, default=None, help="PatchMatch window radius (default: from the size)")
+    ap.add_argument("--shifted-passes", type=int, default=0, help="PatchMatch shiftable-window passes at the end")
     ap.add_argument("--tol", type=float, default=0.005)
     args = ap.parse_args()
     print(f"| scene | size | method | within {100 * args.tol:g} %, views 0-4 | all views | s / depth map |")
@@ -64,7 +66,7 @@ def main() -> None:
         for name in args.scenes.split(","):
             rendered = SCENES[name](n_views=5, size=size)
             for method in args.methods.split(","):
-                depths, per_map = run(method, rendered, args.radius)
+                depths, per_map = run(method, rendered, args.radius, args.shifted_passes)
                 counts = [within(rendered, i, depths[i], args.tol) for i in range(5)]
                 shares = " / ".join(f"{g / n:.3f}" for g, n in counts)
                 total = sum(g for g, _ in counts) / sum(n for _, n in counts)

@@ -78,6 +78,29 @@ def test_patchmatch_scene_geometric_pass():
         assert np.isnan(res[i].normal[np.isnan(res[i].depth)]).all()
 
 
+def test_best_k_mean_leaves_out_unseen_and_occluded_sources():
+    from stereodepth.mvs.patchmatch_kernels import INVALID, OCCLUSION_GAP, UNSEEN, best_k_mean
+
+    assert OCCLUSION_GAP == 0.3
+    assert best_k_mean(np.array([0.3, 0.1, 0.25, 0.9]), 2) == pytest.approx(0.175)  # the two least
+    assert best_k_mean(np.array([0.9, 0.1, 0.5, 0.8]), 2) == pytest.approx(0.1)  # 0.5 is 0.4 worse: occluded
+    assert best_k_mean(np.array([0.2, 0.45, 0.5]), 3) == pytest.approx(1.15 / 3)  # 0.5 is 0.3 worse: counts
+    assert best_k_mean(np.array([UNSEEN, 0.4, UNSEEN]), 2) == pytest.approx(0.4)  # only one source sees it
+    assert best_k_mean(np.array([UNSEEN, UNSEEN]), 2) == INVALID
+
+
+def test_shiftable_windows_fix_creases_and_occluding_edges():
+    # box + sphere: a centred window across the box's edges and the ground's creases fits neither plane; one
+    # shiftable-window pass judges those pixels on their own side (measured 0.900 / 0.899 without it)
+    r = box_sphere_scene(n_views=5, size=(128, 96))
+    scene = as_scene(r)
+    shifted = PatchMatchParams(**{**FAST.__dict__, "shifted_passes": 1})
+    for i, src in ((2, [0, 1, 3, 4]), (0, [1, 2, 3, 4])):
+        res = patchmatch_view(scene, i, src, shifted)
+        assert _within(r, i, res.depth, 0.005) > 0.915
+        assert np.all(res.cost[np.isfinite(res.depth)] <= shifted.max_cost)
+
+
 def test_patchmatch_bad_input(planes):
     scene = as_scene(planes)
     with pytest.raises(InvalidInputError, match="radius >= step"):
@@ -88,6 +111,10 @@ def test_patchmatch_bad_input(planes):
         patchmatch_view(scene, 2, [1], FAST, depth_range=(3, 1))
     with pytest.raises(MemoryBudgetError, match="over the"):
         patchmatch_view(scene, 2, [1], PatchMatchParams(memory_budget=1000))
+    with pytest.raises(InvalidInputError, match="shifted_passes"):
+        patchmatch_view(scene, 2, [1], PatchMatchParams(shifted_passes=-1))
+    with pytest.raises(InvalidInputError, match="agree"):
+        patchmatch_view(scene, 2, [1], PatchMatchParams(agree=float("nan")))
 
 
 def test_window_follows_the_image_size_unless_given():

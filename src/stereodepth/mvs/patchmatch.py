@@ -9,13 +9,18 @@ mvs/homography.py), the NCC weighted bilaterally,
 
     w_q = exp(-|q - p|² / 2σ_s² - (I(q) - I(p))² / 2σ_c²),
 
-and the pixel's cost is the mean of its best ``k`` source costs (per-pixel view selection, robust to occlusion).
+and the pixel's cost is the mean of its best ``k`` source costs (per-pixel view selection, robust to occlusion),
+leaving out sources more than a fixed gap worse than the best one (occluded there).
 Planes start at random (inverse depth uniform in the range, normals within 80 degrees of the ray) and improve by
 red-black checkerboard propagation (Gipuma: the planes of the 8 neighbours at distances 1 and 5 along rows and
 columns, carried along this pixel's ray) and random refinement (a perturbed depth, a perturbed normal, both, and a
 fresh plane; the perturbation halves every iteration). A geometric-consistency pass then repeats the iterations
 with each source cost plus ``λ min(e_fb, e_max)``, ``e_fb`` the forward-backward reprojection error of p through
-the source's depth map from the first pass. Pixels whose final photometric cost exceeds ``max_cost`` become NaN.
+the source's depth map from the first pass. Optionally, a last pass gives the pixels where the neighbours' planes
+disagree (creases, occluding edges) shiftable windows (Bobick & Intille, "Large occlusion stereo", IJCV 1999):
+a plane's cost is the least over the windows centred on the pixel and shifted by the radius along the rows and
+columns, so a pixel is judged on the side of its window that lies on its own surface. Pixels whose final
+photometric cost exceeds ``max_cost`` become NaN.
 
 Normals are returned in the reference camera frame. Everything is deterministic (counter-based random numbers).
 """
@@ -57,6 +62,11 @@ class PatchMatchParams:
         max_cost: pixels with a larger final cost become NaN (default 0.6, i.e. weighted NCC below 0.4).
         min_texture: pixels whose weighted window standard deviation (intensity in [0, 1]) is below this become
             NaN (default 0.015, 4 gray levels: a black backdrop's sensor noise matches anywhere).
+        shifted_passes: shiftable-window passes at the end (default 0; 1 takes the synthetic box + sphere from
+            94.4 to 95.5 % within 0.5 % but fountain-P11 from 96.75 to 96.60 % within 1 % in 1.23x the time,
+            benchmarks/RESULTS.md); shift_diagonals: also shift along the diagonals (no better on the box);
+            agree: a pixel takes part where a neighbour's plane predicts its depth more than this relative
+            difference away (default 0.01; 0.002 moves more pixels for no gain, 0.02 fewer and loses some).
         seed: random seed (default 0).
         memory_budget: bytes for the per-view arrays (default: the package's).
     """
@@ -73,6 +83,9 @@ class PatchMatchParams:
     max_error: float = 3.0
     max_cost: float = 0.6
     min_texture: float = 0.015
+    shifted_passes: int = 0
+    shift_diagonals: bool = False
+    agree: float = 0.01
     seed: int = 0
     memory_budget: int | None = None
 
@@ -89,8 +102,10 @@ class PatchMatchParams:
         if (self.radius is not None and self.radius < 1) or (self.step is not None and self.step < 1) or (
                 self.radius is not None and self.step is not None and self.step > self.radius):
             raise InvalidInputError(f"need radius >= step >= 1, got radius={self.radius}, step={self.step}")
-        if self.iterations < 1 or self.geometric_iterations < 0:
-            raise InvalidInputError("iterations must be >= 1 and geometric_iterations >= 0")
+        if self.iterations < 1 or self.geometric_iterations < 0 or self.shifted_passes < 0:
+            raise InvalidInputError("iterations must be >= 1, geometric_iterations and shifted_passes >= 0")
+        if not self.agree >= 0:
+            raise InvalidInputError(f"agree must be >= 0, got {self.agree}")
 
 
 @dataclass
@@ -208,9 +223,15 @@ def patchmatch_view(scene: Scene, ref: int, sources: list[int], params: PatchMat
         for colour in (0, 1):
             K.red_black_pass(colour, it + (100 if geo else 0), params.seed, inv_near, inv_far, perturb, depth,
                              normal, cost, *common, OFFSETS)
-    if geo:  # judge the result photometrically
+    shifts = _shifts(radius, params.shift_diagonals)
+    moved = np.zeros((h, w), np.uint8)
+    if not unfiltered:  # the last pass: a later one starts from these planes
+        for _ in range(params.shifted_passes):
+            K.shifted_window_pass(depth.copy(), normal.copy(), depth, normal, cost, moved, shifts, params.agree,
+                                  *common, OFFSETS)
+    if geo or moved.any():  # judge the result photometrically
         photo = (*common[:12], False, *common[13:])
-        K.initial_costs(depth, normal, cost, *photo)
+        K.final_costs(depth, normal, cost, moved, shifts, *photo)
     cost[std < params.min_texture] = np.inf
     depth = depth.astype(np.float32)
     normal = normal.astype(np.float32)
@@ -219,6 +240,12 @@ def patchmatch_view(scene: Scene, ref: int, sources: list[int], params: PatchMat
         depth[bad] = np.nan
         normal[bad] = np.nan
     return DepthNormal(depth, normal, cost.astype(np.float32), list(sources))
+
+
+def _shifts(radius: int, diagonals: bool) -> np.ndarray:
+    axes = [[0, 0], [-radius, 0], [radius, 0], [0, -radius], [0, radius]]
+    diag = [[-radius, -radius], [-radius, radius], [radius, -radius], [radius, radius]] if diagonals else []
+    return np.array(axes + diag, np.int64)
 
 
 def patchmatch_scene(scene: Scene, params: PatchMatchParams = PatchMatchParams(), views: list[int] | None = None,

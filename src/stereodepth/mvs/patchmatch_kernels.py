@@ -5,7 +5,7 @@ camera). For source s with relative pose (R_s, t_s) the plane maps a reference p
 ``H_s = A_s - b_s mᵀ``, ``A_s = K_s R_s K_r⁻¹``, ``b_s = K_s t_s``, ``m = nᵀ K_r⁻¹ / d`` and ``d = -z nᵀK_r⁻¹p``
 (mvs/homography.py). The cost of a source is 1 - NCC with bilateral weights over a window sampled every
 ``step`` pixels; the pixel's cost is the mean of the best ``k`` costs of the sources that see the whole window
-(MIN_SHARE of its weight). Where no source does (near the border of the views that see the pixel), the sources
+(MIN_SHARE of its weight), leaving out those more than OCCLUSION_GAP worse than the best. Where no source does (near the border of the views that see the pixel), the sources
 that see at least PARTIAL_SHARE of it count instead, each with the NCC over the part it sees.
 """
 
@@ -21,6 +21,9 @@ MIN_SHARE = 0.999
 PARTIAL_SHARE = 0.5
 UNSEEN = 1e30  # a source's cost where the window falls outside it or it is flat: left out of the best-k mean
 PARTLY = 2e30  # UNSEEN, but PARTIAL_SHARE of the window lands in the source
+#: a source whose cost exceeds the best source's by more than this is taken as occluded and left out of the
+#: best-k mean (temple ring: 95.8 -> 97.3 % of fused points in all silhouettes; benchmarks/RESULTS.md)
+OCCLUSION_GAP = 0.3
 
 
 @njit(cache=True, inline="always")
@@ -142,6 +145,29 @@ _partial_window_cost = _source_cost_kernel(True)
 
 
 @njit(cache=True)
+def best_k_mean(costs, best_k):
+    """The mean of the ``best_k`` least of ``costs`` (sorted in place) that are below UNSEEN and within
+    OCCLUSION_GAP of the least; INVALID if none is below UNSEEN."""
+    n = costs.shape[0]
+    for i in range(1, n):  # insertion sort: a handful of sources
+        v = costs[i]
+        j = i - 1
+        while j >= 0 and costs[j] > v:
+            costs[j + 1] = costs[j]
+            j -= 1
+        costs[j + 1] = v
+    # sources the window falls outside of (or that are flat there) do not see the hypothesis: the mean is over
+    # the best_k of those that do, however few (Gipuma's best-K among the valid views); a source far worse than
+    # the best is taken as occluded there and left out too
+    k = 0
+    total = 0.0
+    while k < best_k and k < n and costs[k] < UNSEEN and costs[k] <= costs[0] + OCCLUSION_GAP:
+        total += costs[k]
+        k += 1
+    return total / k if k > 0 else INVALID
+
+
+@njit(cache=True)
 def plane_cost(y, x, z, n0, n1, n2, ref, weights, mean, std, Kri, A, b, srcs, sizes, radius, step, best_k,
                geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err, scratch):
     """The cost of the plane (z, n) at reference pixel (x, y): mean of the best ``best_k`` source costs among
@@ -182,22 +208,7 @@ def plane_cost(y, x, z, n0, n1, n2, ref, weights, mean, std, Kri, A, b, srcs, si
         # no source sees the whole window: those that see most of it count, each over the part it sees
         if seen > 0 or partly == 0:
             break
-    # mean of the best_k smallest (insertion sort; n_src is small)
-    for i in range(1, n_src):
-        v = scratch[i]
-        j = i - 1
-        while j >= 0 and scratch[j] > v:
-            scratch[j + 1] = scratch[j]
-            j -= 1
-        scratch[j + 1] = v
-    # sources the window falls outside of (or that are flat there) do not see the hypothesis: the mean is over
-    # the best_k of those that do, however few (Gipuma's best-K among the valid views)
-    k = 0
-    total = 0.0
-    while k < best_k and k < n_src and scratch[k] < UNSEEN:
-        total += scratch[k]
-        k += 1
-    return total / k if k > 0 else INVALID
+    return best_k_mean(scratch, best_k)
 
 
 @njit(cache=True, inline="always")
@@ -341,3 +352,109 @@ def red_black_pass(colour, iteration, seed, inv_near, inv_far, perturb, depth, n
             normal[y, x, 1] = b1
             normal[y, x, 2] = b2
             cost[y, x] = bc
+
+
+@njit(cache=True, inline="always")
+def _plane_along_ray(z, n0, n1, n2, x, y, xx, yy, Kri):
+    """The z-depth at pixel (xx, yy) of the plane with z-depth z and normal n at pixel (x, y); -1 if the ray
+    misses it."""
+    r0 = Kri[0, 0] * x + Kri[0, 1] * y + Kri[0, 2]
+    r1 = Kri[1, 1] * y + Kri[1, 2]
+    dist = -z * (n0 * r0 + n1 * r1 + n2)
+    q0 = Kri[0, 0] * xx + Kri[0, 1] * yy + Kri[0, 2]
+    q1 = Kri[1, 1] * yy + Kri[1, 2]
+    nq = n0 * q0 + n1 * q1 + n2
+    if nq >= -1e-6:
+        return -1.0
+    return -dist / nq
+
+
+@njit(cache=True)
+def shifted_cost(y, x, z, n0, n1, n2, shifts, ref, weights, mean, std, Kri, A, b, srcs, sizes, radius, step, best_k,
+                 geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err, scratch):
+    """The least cost of the plane (z, n) of pixel (x, y) over the windows centred at (x, y) + ``shifts`` (each
+    still holding the pixel): a shiftable window (Bobick & Intille, IJCV 1999) lets a pixel beside a crease or
+    an occluding edge be judged on the side of its window that lies on its own surface."""
+    h, w = ref.shape
+    best = INVALID
+    for o in range(shifts.shape[0]):
+        yy = y + shifts[o, 0]
+        xx = x + shifts[o, 1]
+        if yy < 0 or yy >= h or xx < 0 or xx >= w:
+            continue
+        zq = z if yy == y and xx == x else _plane_along_ray(z, n0, n1, n2, x, y, xx, yy, Kri)
+        if zq <= 0:
+            continue
+        c = plane_cost(yy, xx, zq, n0, n1, n2, ref, weights, mean, std, Kri, A, b, srcs, sizes, radius, step,
+                       best_k, geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err, scratch)
+        best = min(best, c)
+    return best
+
+
+@njit(parallel=True, cache=True)
+def shifted_window_pass(depth0, normal0, depth, normal, cost, moved, shifts, agree, ref, weights, mean, std, Kri, A,
+                        b, srcs, sizes, radius, step, best_k, geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err,
+                        offsets):
+    """Every pixel where the planes of its neighbours at ``offsets`` (read from ``depth0``/``normal0``) disagree
+    with its own (some predicts its depth more than ``agree`` relative away) keeps, of its own plane and theirs,
+    the one with the least :func:`shifted_cost`, and is flagged in ``moved``; elsewhere the plane stays."""
+    h, w = depth0.shape
+    n_off = offsets.shape[0]
+    for y in prange(h):
+        scratch = np.empty(A.shape[0])
+        cand = np.empty(n_off)
+        for x in range(w):
+            bz = depth0[y, x]
+            b0, b1, b2 = normal0[y, x, 0], normal0[y, x, 1], normal0[y, x, 2]
+            depth[y, x] = bz
+            normal[y, x, 0] = b0
+            normal[y, x, 1] = b1
+            normal[y, x, 2] = b2
+            moved[y, x] = 0
+            spread = 0.0
+            for o in range(n_off):
+                yy = y + offsets[o, 0]
+                xx = x + offsets[o, 1]
+                cand[o] = -1.0
+                if yy < 0 or yy >= h or xx < 0 or xx >= w:
+                    continue
+                z = _plane_along_ray(depth0[yy, xx], normal0[yy, xx, 0], normal0[yy, xx, 1], normal0[yy, xx, 2],
+                                     xx, yy, x, y, Kri)
+                cand[o] = z
+                spread = max(spread, abs(z - bz) / bz) if z > 0 else 1.0
+            if spread <= agree:
+                continue
+            moved[y, x] = 1
+            bc = shifted_cost(y, x, bz, b0, b1, b2, shifts, ref, weights, mean, std, Kri, A, b, srcs, sizes,
+                              radius, step, best_k, geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err, scratch)
+            for o in range(n_off):
+                z = cand[o]
+                if z <= 0:
+                    continue
+                yy = y + offsets[o, 0]
+                xx = x + offsets[o, 1]
+                n0, n1, n2 = normal0[yy, xx, 0], normal0[yy, xx, 1], normal0[yy, xx, 2]
+                c = shifted_cost(y, x, z, n0, n1, n2, shifts, ref, weights, mean, std, Kri, A, b, srcs, sizes,
+                                 radius, step, best_k, geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err, scratch)
+                if c < bc:
+                    bc, bz, b0, b1, b2 = c, z, n0, n1, n2
+            depth[y, x] = bz
+            normal[y, x, 0] = b0
+            normal[y, x, 1] = b1
+            normal[y, x, 2] = b2
+            cost[y, x] = bc
+
+
+@njit(parallel=True, cache=True)
+def final_costs(depth, normal, cost, moved, shifts, ref, weights, mean, std, Kri, A, b, srcs, sizes, radius, step,
+                best_k, geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err):
+    """Every pixel's cost under its plane: :func:`shifted_cost` where ``moved``, the centred window elsewhere."""
+    h, w = depth.shape
+    centre = shifts[:1]
+    for y in prange(h):
+        scratch = np.empty(A.shape[0])
+        for x in range(w):
+            cost[y, x] = shifted_cost(y, x, depth[y, x], normal[y, x, 0], normal[y, x, 1], normal[y, x, 2],
+                                      shifts if moved[y, x] else centre, ref, weights, mean, std, Kri, A, b, srcs,
+                                      sizes, radius, step, best_k, geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam,
+                                      max_err, scratch)
