@@ -5,8 +5,9 @@ camera). For source s with relative pose (R_s, t_s) the plane maps a reference p
 ``H_s = A_s - b_s mᵀ``, ``A_s = K_s R_s K_r⁻¹``, ``b_s = K_s t_s``, ``m = nᵀ K_r⁻¹ / d`` and ``d = -z nᵀK_r⁻¹p``
 (mvs/homography.py). The cost of a source is 1 - NCC with bilateral weights over a window sampled every
 ``step`` pixels; the pixel's cost is the mean of the best ``k`` costs of the sources that see the whole window
-(MIN_SHARE of its weight), leaving out those more than OCCLUSION_GAP worse than the best. Where no source does (near the border of the views that see the pixel), the sources
-that see at least PARTIAL_SHARE of it count instead, each with the NCC over the part it sees.
+(MIN_SHARE of its weight), leaving out those more than OCCLUSION_GAP worse than the best. Where no source does
+(near the border of the views that see the pixel), the sources that see at least PARTIAL_SHARE of it count
+instead, each with the NCC over the part it sees.
 """
 
 from __future__ import annotations
