@@ -25,6 +25,13 @@ def test_round_trip_nan_becomes_inf(tmp_path_factory, data, channels):
     np.testing.assert_array_equal(back, expected)
 
 
+def test_nan_kept_when_asked(tmp_path):
+    array = np.array([[1.0, np.nan], [np.inf, 2.0]], np.float32)
+    back = read_pfm(write_pfm(tmp_path / "n.pfm", array, invalid=np.nan))
+    assert np.isnan(back[0, 1]) and back[1, 0] == np.inf and back[0, 0] == 1 and back[1, 1] == 2
+    assert np.isnan(array[0, 1])  # the caller's array is untouched
+
+
 def _handmade(magic: bytes, w: int, h: int, scale: str, values: np.ndarray) -> bytes:
     return magic + f"\n{w} {h}\n{scale}\n".encode() + values.tobytes()
 

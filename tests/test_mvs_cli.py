@@ -19,8 +19,9 @@ def test_mvs_planesweep_writes_everything(scene_dir, tmp_path):
     depth = read_pfm(out / "depth" / "view01.pfm")
     assert depth.shape == (30, 40)
     gt = cv2.resize(r.depths[1], (40, 30), interpolation=cv2.INTER_NEAREST)
-    rel = np.abs(depth - gt) / gt  # the PFM writer stores "none" as inf (Middlebury's code)
-    assert np.mean(rel < 0.03) > 0.7
+    assert not np.isinf(depth).any()  # "no depth" is NaN in the file, as stated for OUT/depth
+    rel = np.abs(depth - gt) / gt
+    assert np.mean(np.where(np.isfinite(rel), rel, 1.0) < 0.03) > 0.7
     assert np.load(out / "normal" / "view01.npy").shape == (30, 40, 3)
     assert (out / "cameras" / "scene.json").is_file()
     pts, cols = read_ply(out / "fused.ply")

@@ -65,11 +65,12 @@ def read_pfm(path: str | os.PathLike) -> np.ndarray:
     return np.array(data.reshape(shape)[::-1], dtype=np.float32, order="C")  # a writable native copy
 
 
-def write_pfm(path: str | os.PathLike, array: np.ndarray) -> Path:
+def write_pfm(path: str | os.PathLike, array: np.ndarray, invalid: float = np.inf) -> Path:
     """Write a float ``(H, W)``, ``(H, W, 1)`` or ``(H, W, 3)`` array as little-endian PFM, atomically.
 
-    NaN is written as ``inf``, Middlebury's code for "invalid / unknown". Rows are stored bottom to top as the
-    format requires. Returns the path.
+    NaN is written as ``invalid``: by default ``inf``, Middlebury's code for "invalid / unknown" (disparities);
+    ``np.nan`` keeps NaN (the multi-view depth maps). Rows are stored bottom to top as the format requires.
+    Returns the path.
     """
     if not isinstance(array, np.ndarray):
         raise InvalidInputError(f"array to write as PFM must be a numpy array, got {type(array).__name__}")
@@ -82,7 +83,7 @@ def write_pfm(path: str | os.PathLike, array: np.ndarray) -> Path:
     if array.size == 0:
         raise InvalidInputError(f"cannot write an empty array (shape {array.shape}) as PFM")
     data = np.array(array, dtype="<f4")  # a copy: the caller's array is never touched
-    data[np.isnan(data)] = np.inf
+    data[np.isnan(data)] = invalid
     height, width = data.shape[:2]
     magic = b"PF" if data.ndim == 3 else b"Pf"
     header = magic + b"\n" + f"{width} {height}\n-1\n".encode("ascii")

@@ -175,7 +175,7 @@ def write_outputs(scene: Scene, result: MVSResult, out, mesh_depth: int | None =
         (stage / "normal").mkdir()
         for i, d in result.depths.items():
             stem = scene.views[i].stem
-            write_pfm(stage / "depth" / f"{stem}.pfm", d.astype(np.float32))
+            write_pfm(stage / "depth" / f"{stem}.pfm", d.astype(np.float32), invalid=np.nan)  # NaN: no depth
             atomic_write(stage / "normal" / f"{stem}.npy", lambda p, n=result.normals[i]: np.save(p, n))
         write_cameras(scene, stage / "cameras", scene.format if scene.format != "memory" else "json")
         if len(result.cloud) == 0:
