@@ -248,6 +248,30 @@ def _reprojection_error(y, x, z, r0, r1, r2, s, src_depth, sizes, Rr, tr, Ks, Ks
 
 
 @njit(cache=True, inline="always")
+def _plane_along_ray(z, n0, n1, n2, x, y, xx, yy, Kri):
+    """The z-depth at pixel (xx, yy) of the plane with z-depth z and normal n at pixel (x, y); -1 if the ray
+    misses it."""
+    r0 = Kri[0, 0] * x + Kri[0, 1] * y + Kri[0, 2]
+    r1 = Kri[1, 1] * y + Kri[1, 2]
+    dist = -z * (n0 * r0 + n1 * r1 + n2)
+    q0 = Kri[0, 0] * xx + Kri[0, 1] * yy + Kri[0, 2]
+    q1 = Kri[1, 1] * yy + Kri[1, 2]
+    nq = n0 * q0 + n1 * q1 + n2
+    if nq >= -1e-6:
+        return -1.0
+    return -dist / nq
+
+
+@njit(cache=True, inline="always")
+def _store(depth, normal, cost, y, x, z, n0, n1, n2, c):
+    depth[y, x] = z
+    normal[y, x, 0] = n0
+    normal[y, x, 1] = n1
+    normal[y, x, 2] = n2
+    cost[y, x] = c
+
+
+@njit(cache=True, inline="always")
 def _random_normal(seed, y, x, k, r0, r1, r2):
     """A random unit normal facing the camera along the ray (r0, r1, r2) (at most ~80 degrees off it)."""
     for attempt in range(16):
@@ -313,13 +337,7 @@ def red_black_pass(colour, iteration, seed, inv_near, inv_far, perturb, depth, n
                 if yy < 0 or yy >= h or xx < 0 or xx >= w:
                     continue
                 n0, n1, n2 = normal[yy, xx, 0], normal[yy, xx, 1], normal[yy, xx, 2]
-                q0 = Kri[0, 0] * xx + Kri[0, 1] * yy + Kri[0, 2]
-                q1 = Kri[1, 1] * yy + Kri[1, 2]
-                dist = -depth[yy, xx] * (n0 * q0 + n1 * q1 + n2)
-                nr = n0 * r0 + n1 * r1 + n2
-                if nr >= -1e-6:
-                    continue
-                z = -dist / nr  # the neighbour's plane along this pixel's ray
+                z = _plane_along_ray(depth[yy, xx], n0, n1, n2, xx, yy, x, y, Kri)  # along this pixel's ray
                 if z <= 0:
                     continue
                 if abs(z - bz) <= 1e-7 * bz and n0 == b0 and n1 == b1 and n2 == b2:
@@ -348,26 +366,7 @@ def red_black_pass(colour, iteration, seed, inv_near, inv_far, perturb, depth, n
                                best_k, geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err, scratch)
                 if c < bc:
                     bc, bz, b0, b1, b2 = c, z, n0, n1, n2
-            depth[y, x] = bz
-            normal[y, x, 0] = b0
-            normal[y, x, 1] = b1
-            normal[y, x, 2] = b2
-            cost[y, x] = bc
-
-
-@njit(cache=True, inline="always")
-def _plane_along_ray(z, n0, n1, n2, x, y, xx, yy, Kri):
-    """The z-depth at pixel (xx, yy) of the plane with z-depth z and normal n at pixel (x, y); -1 if the ray
-    misses it."""
-    r0 = Kri[0, 0] * x + Kri[0, 1] * y + Kri[0, 2]
-    r1 = Kri[1, 1] * y + Kri[1, 2]
-    dist = -z * (n0 * r0 + n1 * r1 + n2)
-    q0 = Kri[0, 0] * xx + Kri[0, 1] * yy + Kri[0, 2]
-    q1 = Kri[1, 1] * yy + Kri[1, 2]
-    nq = n0 * q0 + n1 * q1 + n2
-    if nq >= -1e-6:
-        return -1.0
-    return -dist / nq
+            _store(depth, normal, cost, y, x, bz, b0, b1, b2, bc)
 
 
 @njit(cache=True)
@@ -407,10 +406,7 @@ def shifted_window_pass(depth0, normal0, depth, normal, cost, moved, shifts, agr
         for x in range(w):
             bz = depth0[y, x]
             b0, b1, b2 = normal0[y, x, 0], normal0[y, x, 1], normal0[y, x, 2]
-            depth[y, x] = bz
-            normal[y, x, 0] = b0
-            normal[y, x, 1] = b1
-            normal[y, x, 2] = b2
+            _store(depth, normal, cost, y, x, bz, b0, b1, b2, cost[y, x])
             moved[y, x] = 0
             spread = 0.0
             for o in range(n_off):
@@ -439,11 +435,7 @@ def shifted_window_pass(depth0, normal0, depth, normal, cost, moved, shifts, agr
                                  radius, step, best_k, geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err, scratch)
                 if c < bc:
                     bc, bz, b0, b1, b2 = c, z, n0, n1, n2
-            depth[y, x] = bz
-            normal[y, x, 0] = b0
-            normal[y, x, 1] = b1
-            normal[y, x, 2] = b2
-            cost[y, x] = bc
+            _store(depth, normal, cost, y, x, bz, b0, b1, b2, bc)
 
 
 @njit(parallel=True, cache=True)
