@@ -65,7 +65,7 @@ def read_pfm(path: str | os.PathLike) -> np.ndarray:
     return np.array(data.reshape(shape)[::-1], dtype=np.float32, order="C")  # a writable native copy
 
 
-def write_pfm(path: str | os.PathLike, array: np.ndarray, invalid: float = np.inf) -> Path:
+def write_pfm(path: str | os.PathLike, array: np.ndarray, *, invalid: float = np.inf) -> Path:
     """Write a float ``(H, W)``, ``(H, W, 1)`` or ``(H, W, 3)`` array as little-endian PFM, atomically.
 
     NaN is written as ``invalid``: by default ``inf``, Middlebury's code for "invalid / unknown" (disparities);
