@@ -510,7 +510,7 @@ _PRESETS["slanted"] = {
     "images": {"colour": "rgb"},
     "cost": {"method": "census", "window": [9, 7]},
     "aggregation": {"method": "none"},
-    "optimizer": {"method": "patchmatch", "radius": 10, "stride": 2, "iterations": 2, "ad_weight": 0.0,
+    "optimizer": {"method": "patchmatch", "radius": 10, "stride": 2, "iterations": 3, "ad_weight": 0.0,
                   "census_weight": 1.0},
     "refinement": {"subpixel": "none", "uniqueness_ratio": 0.0, "left_right_check": False, "median_size": 0,
                    "speckle_size": 0, "fill": "background"}}
