@@ -152,10 +152,11 @@ def test_slanted_preset_runs_patchmatch_through_the_pipeline():
     sc = steps(levels=(4, 10, 16))
     via_preset = stereodepth.match(sc.left, sc.right, sc.max_disparity, 0, preset="slanted", dense=True)
     direct = patchmatch_stereo(sc.left.astype(np.float32), sc.right.astype(np.float32), sc.max_disparity, 0,
-                               dense=True, radius=10, stride=2, iterations=3, ad_weight=0.0, census_weight=1.0)
+                               dense=True, radius=14, stride=2, iterations=3, ad_weight=0.0, census_weight=1.0,
+                               left_right_max_diff=0.15)
     assert np.array_equal(via_preset, direct)
     pipe = Pipeline.from_toml(Pipeline.preset("slanted").to_toml())  # the configuration round-trips
-    assert pipe.optimizer.method == "patchmatch" and pipe.optimizer.params["radius"] == 10
+    assert pipe.optimizer.method == "patchmatch" and pipe.optimizer.params["radius"] == 14
     with pytest.raises(StereoDepthError, match="no parameter"):
         Pipeline.from_dict({"optimizer": {"method": "patchmatch", "window": 3},
                             "refinement": {"left_right_check": False}})
