@@ -22,6 +22,8 @@ MIN_SHARE = 0.999
 PARTIAL_SHARE = 0.5
 UNSEEN = 1e30  # a source's cost where the window falls outside it or it is flat: left out of the best-k mean
 PARTLY = 2e30  # UNSEEN, but PARTIAL_SHARE of the window lands in the source
+# the floating-point liberties of the hot cost kernels: reassociation and contraction, never "no NaN / inf"
+FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 #: a source whose cost exceeds the best source's by more than this is taken as occluded and left out of the
 #: best-k mean (temple ring: 95.8 -> 97.3 % of fused points in all silhouettes; benchmarks/RESULTS.md)
 OCCLUSION_GAP = 0.3
@@ -97,8 +99,14 @@ def _source_cost_kernel(partial: bool):
         t1 = 0.0
         t2 = 0.0
         sw_all = 0.0
+        # the plane's homography H = A - b m^T (rows h0, h1, h2), applied to each window pixel
+        h00, h01, h02 = A[s, 0, 0] - b[s, 0] * m0, A[s, 0, 1] - b[s, 0] * m1, A[s, 0, 2] - b[s, 0] * m2
+        h10, h11, h12 = A[s, 1, 0] - b[s, 1] * m0, A[s, 1, 1] - b[s, 1] * m1, A[s, 1, 2] - b[s, 1] * m2
+        h20, h21, h22 = A[s, 2, 0] - b[s, 2] * m0, A[s, 2, 1] - b[s, 2] * m1, A[s, 2, 2] - b[s, 2] * m2
         k = 0
         for dy in range(-radius, radius + 1, step):
+            qy = y + dy
+            cx, cy, cz = h01 * qy + h02, h11 * qy + h12, h21 * qy + h22
             for dx in range(-radius, radius + 1, step):
                 wt = weights[y, x, k]
                 k += 1
@@ -106,14 +114,11 @@ def _source_cost_kernel(partial: bool):
                     continue
                 sw_all += wt
                 qx = x + dx
-                qy = y + dy
-                mq = m0 * qx + m1 * qy + m2
-                hz = A[s, 2, 0] * qx + A[s, 2, 1] * qy + A[s, 2, 2] - b[s, 2] * mq
+                hz = h20 * qx + cz
                 if hz <= 1e-9:
                     continue
-                hx = A[s, 0, 0] * qx + A[s, 0, 1] * qy + A[s, 0, 2] - b[s, 0] * mq
-                hy = A[s, 1, 0] * qx + A[s, 1, 1] * qy + A[s, 1, 2] - b[s, 1] * mq
-                v = _bilinear(srcs[s], hs, ws, hx / hz, hy / hz)
+                iz = 1.0 / hz
+                v = _bilinear(srcs[s], hs, ws, (h00 * qx + cx) * iz, (h10 * qx + cy) * iz)
                 if v < 0:
                     continue
                 rv = ref[qy, qx]
@@ -168,7 +173,7 @@ def best_k_mean(costs, best_k):
     return total / k if k > 0 else INVALID
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def plane_cost(y, x, z, n0, n1, n2, ref, weights, mean, std, Kri, A, b, srcs, sizes, radius, step, best_k,
                geo, src_depth, Rr, tr, Ks, Ksi, Kr, lam, max_err, scratch):
     """The cost of the plane (z, n) at reference pixel (x, y): mean of the best ``best_k`` source costs among
