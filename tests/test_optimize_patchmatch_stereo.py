@@ -153,10 +153,23 @@ def test_slanted_preset_runs_patchmatch_through_the_pipeline():
     via_preset = stereodepth.match(sc.left, sc.right, sc.max_disparity, 0, preset="slanted", dense=True)
     direct = patchmatch_stereo(sc.left.astype(np.float32), sc.right.astype(np.float32), sc.max_disparity, 0,
                                dense=True, radius=14, stride=2, iterations=3, ad_weight=0.0, census_weight=1.0,
-                               left_right_max_diff=0.15)
+                               left_right_max_diff=0.15, segment_scale=60.0)
     assert np.array_equal(via_preset, direct)
     pipe = Pipeline.from_toml(Pipeline.preset("slanted").to_toml())  # the configuration round-trips
     assert pipe.optimizer.method == "patchmatch" and pipe.optimizer.params["radius"] == 14
     with pytest.raises(StereoDepthError, match="no parameter"):
         Pipeline.from_dict({"optimizer": {"method": "patchmatch", "window": 3},
                             "refinement": {"left_right_check": False}})
+
+
+@pytest.mark.parametrize("scale", [0.0, -5.0, float("nan")])
+def test_bad_segment_scale_is_refused_before_any_work(scale, monkeypatch):
+    import stereodepth.optimize.patchmatch_stereo as pm
+
+    def fail(*a, **k):
+        raise AssertionError("PatchMatch ran")
+
+    monkeypatch.setattr(pm, "patchmatch_planes", fail)
+    left, right, _ = _slanted_pair(h=24, w=40)
+    with pytest.raises(InvalidInputError, match="segment_scale"):
+        pm.patchmatch_stereo(left, right, 16, dense=True, segment_scale=scale)

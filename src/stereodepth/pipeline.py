@@ -511,7 +511,7 @@ _PRESETS["slanted"] = {
     "cost": {"method": "census", "window": [9, 7]},
     "aggregation": {"method": "none"},
     "optimizer": {"method": "patchmatch", "radius": 14, "stride": 2, "iterations": 3, "ad_weight": 0.0,
-                  "census_weight": 1.0, "left_right_max_diff": 0.15},
+                  "census_weight": 1.0, "left_right_max_diff": 0.15, "segment_scale": 60.0},
     "refinement": {"subpixel": "none", "uniqueness_ratio": 0.0, "left_right_check": False, "median_size": 0,
                    "speckle_size": 0, "fill": "background"}}
 
@@ -520,7 +520,7 @@ _DESCRIPTIONS = {"fast": "census + 4-path SGM on the pair downscaled by 2",
                  "accurate": "census + truncated gradient + 8-path SGM + full refinement",
                  "mccnn": "MC-CNN-accurate + cross-based aggregation + SGM + refinement (needs [learned])",
                  "mccnn_fast": "MC-CNN-fast + cross-based aggregation + SGM + refinement (needs [learned])",
-                 "slanted": "PatchMatch Stereo: slanted planes (29x29 window), census, strict LR check, plane fill"}
+                 "slanted": "PatchMatch Stereo: slanted planes (29x29 window), census, strict LR check, segment plane fill"}
 for _name, _config in _PRESETS.items():
     registry.presets.register(Preset(_name, _config, _DESCRIPTIONS[_name]))
 del _name, _config

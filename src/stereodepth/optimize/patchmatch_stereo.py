@@ -30,7 +30,9 @@ the ``slanted`` preset uses census alone (ad_weight 0, census_weight 1), which m
 whose views differ in exposure and lighting (benchmarks/RESULTS.md).
 
 Post-processing (:func:`patchmatch_stereo`): a left-right check, then with ``dense=True`` the plane-based fill and
-the weighted median of the filled pixels (:mod:`stereodepth.refine.plane_fill`).
+the weighted median of the filled pixels (:mod:`stereodepth.refine.plane_fill`); with ``segment_scale`` the
+failures inside well-fitted colour segments take their segment's plane first (:mod:`stereodepth.refine.segment_planes`;
+the ``slanted`` preset's choice).
 
 Interface. PatchMatch does not search a cost volume (its disparities are continuous and its planes are tested on
 the fly), so it takes the pair, not an (H, W, D) volume: ``patchmatch_stereo(left, right, max_disparity,
@@ -365,12 +367,14 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
 
 def patchmatch_stereo(left: np.ndarray, right: np.ndarray, max_disparity: int, min_disparity: int = 0, *,
                       dense: bool = False, left_right_max_diff: float = 1.0, median_radius: int = 10,
-                      **params) -> np.ndarray:
+                      segment_scale: float | None = None, **params) -> np.ndarray:
     """Disparity of the left view by PatchMatch Stereo: float32 (H, W), NaN where the left-right check fails.
 
     With ``dense=True`` the failures are filled from the planes of their nearest valid neighbours on the row (the
     lower disparity of the two, as the paper does) and then smoothed by a weighted median (window radius
-    ``median_radius``, the adaptive support weights). ``params`` go to :func:`patchmatch_planes`.
+    ``median_radius``, the adaptive support weights). With ``segment_scale`` set, the failures inside colour
+    segments that a plane fits take that plane first (:func:`stereodepth.refine.segment_planes.segment_plane_fill`,
+    Felzenszwalb segments of that scale); the row fill takes the rest. ``params`` go to :func:`patchmatch_planes`.
 
     Example:
         >>> import numpy as np
@@ -384,6 +388,9 @@ def patchmatch_stereo(left: np.ndarray, right: np.ndarray, max_disparity: int, m
     from ..refine.plane_fill import fill_from_planes, weighted_median
     from ..refine.consistency import left_right_check
 
+    if segment_scale is not None and not (np.isfinite(segment_scale) and segment_scale > 0):
+        raise InvalidInputError(f"patchmatch segment_scale must be > 0 (or None: no segment fill), got "
+                                f"{segment_scale!r}")
     result = patchmatch_planes(left, right, max_disparity, min_disparity, **params)
     disp_l, disp_r = result.disparity("left"), result.disparity("right")
     checked = left_right_check(disp_l, disp_r, left_right_max_diff)
@@ -391,6 +398,11 @@ def patchmatch_stereo(left: np.ndarray, right: np.ndarray, max_disparity: int, m
         return checked
     invalid = np.isnan(checked)
     filled = fill_from_planes(checked, result.left)
+    if segment_scale is not None:
+        from ..refine.segment_planes import segment_plane_fill
+
+        by_segment = segment_plane_fill(checked, left, scale=segment_scale)
+        filled = np.where(np.isnan(by_segment), filled, by_segment)
     gamma = float(params.get("gamma", 10.0))
     out = weighted_median(filled, _channels(left), invalid, median_radius, gamma)
     return np.clip(out, min_disparity, max_disparity).astype(np.float32)
