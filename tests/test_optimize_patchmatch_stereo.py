@@ -153,7 +153,7 @@ def test_slanted_preset_runs_patchmatch_through_the_pipeline():
     via_preset = stereodepth.match(sc.left, sc.right, sc.max_disparity, 0, preset="slanted", dense=True)
     direct = patchmatch_stereo(sc.left.astype(np.float32), sc.right.astype(np.float32), sc.max_disparity, 0,
                                dense=True, radius=14, stride=2, iterations=3, ad_weight=0.0, census_weight=1.0,
-                               left_right_max_diff=0.15, segment_scale=60.0)
+                               gamma=20.0, left_right_max_diff=0.15, segment_scale=60.0)
     assert np.array_equal(via_preset, direct)
     pipe = Pipeline.from_toml(Pipeline.preset("slanted").to_toml())  # the configuration round-trips
     assert pipe.optimizer.method == "patchmatch" and pipe.optimizer.params["radius"] == 14

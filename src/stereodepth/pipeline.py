@@ -511,7 +511,7 @@ _PRESETS["slanted"] = {
     "cost": {"method": "census", "window": [9, 7]},
     "aggregation": {"method": "none"},
     "optimizer": {"method": "patchmatch", "radius": 14, "stride": 2, "iterations": 3, "ad_weight": 0.0,
-                  "census_weight": 1.0, "left_right_max_diff": 0.15, "segment_scale": 60.0},
+                  "census_weight": 1.0, "gamma": 20.0, "left_right_max_diff": 0.15, "segment_scale": 60.0},
     "refinement": {"subpixel": "none", "uniqueness_ratio": 0.0, "left_right_check": False, "median_size": 0,
                    "speckle_size": 0, "fill": "background"}}
 
