@@ -173,3 +173,25 @@ def test_bad_segment_scale_is_refused_before_any_work(scale, monkeypatch):
     left, right, _ = _slanted_pair(h=24, w=40)
     with pytest.raises(InvalidInputError, match="segment_scale"):
         pm.patchmatch_stereo(left, right, 16, dense=True, segment_scale=scale)
+
+
+def test_segment_scale_routes_the_failures_through_the_segment_fill(monkeypatch):
+    import stereodepth.refine.segment_planes as sp
+
+    calls = []
+
+    def marked(disp, image, *, scale):
+        calls.append(scale)
+        return np.where(np.isnan(disp), 15.0, disp).astype(np.float32)
+
+    monkeypatch.setattr(sp, "segment_plane_fill", marked)
+    sc = steps(levels=(4, 10, 16))
+    kw = dict(dense=True, radius=3, stride=1, iterations=1, left_right_max_diff=0.15, median_radius=1)
+    plain = patchmatch_stereo(sc.left, sc.right, sc.max_disparity, 0, **kw)
+    checked = patchmatch_stereo(sc.left, sc.right, sc.max_disparity, 0, **{**kw, "dense": False})
+    routed = patchmatch_stereo(sc.left, sc.right, sc.max_disparity, 0, segment_scale=42.0, **kw)
+    assert calls == [42.0]
+    failed = np.isnan(checked)
+    assert failed.any()
+    assert np.array_equal(routed[~failed], plain[~failed])
+    assert np.median(routed[failed]) == 15.0 and np.median(plain[failed]) != 15.0
