@@ -153,7 +153,8 @@ def test_slanted_preset_runs_patchmatch_through_the_pipeline():
     via_preset = stereodepth.match(sc.left, sc.right, sc.max_disparity, 0, preset="slanted", dense=True)
     direct = patchmatch_stereo(sc.left.astype(np.float32), sc.right.astype(np.float32), sc.max_disparity, 0,
                                dense=True, radius=14, stride=2, iterations=3, ad_weight=0.0, census_weight=1.0,
-                               gamma=20.0, left_right_max_diff=0.15, segment_scale=60.0)
+                               gamma=20.0, left_right_max_diff=0.15, segment_scale=60.0, median_radius=8,
+                               fallback_preset="accurate")
     assert np.array_equal(via_preset, direct)
     pipe = Pipeline.from_toml(Pipeline.preset("slanted").to_toml())  # the configuration round-trips
     assert pipe.optimizer.method == "patchmatch" and pipe.optimizer.params["radius"] == 14
@@ -195,3 +196,61 @@ def test_segment_scale_routes_the_failures_through_the_segment_fill(monkeypatch)
     assert failed.any()
     assert np.array_equal(routed[~failed], plain[~failed])
     assert np.median(routed[failed]) == 15.0 and np.median(plain[failed]) != 15.0
+
+
+@pytest.mark.parametrize("name, message", [("nonesuch", "preset name"), ("slanted", "runs PatchMatch itself"),
+                                           (3, "preset name")])
+def test_bad_fallback_preset_is_refused_before_any_work(name, message, monkeypatch):
+    import stereodepth.optimize.patchmatch_stereo as pm
+
+    def fail(*a, **k):
+        raise AssertionError("PatchMatch ran")
+
+    monkeypatch.setattr(pm, "patchmatch_planes", fail)
+    left, right, _ = _slanted_pair(h=24, w=40)
+    with pytest.raises(InvalidInputError, match=message):
+        pm.patchmatch_stereo(left, right, 16, dense=True, fallback_preset=name)
+
+
+def test_fallback_preset_fills_the_failures_where_it_has_a_value(monkeypatch):
+    import stereodepth.pipeline as pipeline
+
+    sc = steps(levels=(4, 10, 16))
+    import stereodepth.refine.plane_fill as plane_fill
+
+    monkeypatch.setattr(plane_fill, "weighted_median", lambda disp, image, mask, radius, gamma: disp)  # off
+    kw = dict(radius=3, stride=1, iterations=1, left_right_max_diff=0.15)
+    checked = patchmatch_stereo(sc.left, sc.right, sc.max_disparity, 0, **kw)
+    failed = np.isnan(checked)
+    assert failed.any() and (~failed).any()
+    h, w = checked.shape
+    other = np.full((h, w), 12.5, np.float32)
+    other[:, : w // 2] = np.nan  # the fallback has no value on the left half
+    calls = []
+
+    def marked(left, right, max_d, min_d, *, preset, memory_budget=None):
+        calls.append(preset)
+        return other
+
+    monkeypatch.setattr(pipeline, "match", marked)
+    plain = patchmatch_stereo(sc.left, sc.right, sc.max_disparity, 0, dense=True, **kw)
+    fused = patchmatch_stereo(sc.left, sc.right, sc.max_disparity, 0, dense=True, fallback_preset="accurate", **kw)
+    assert calls == ["accurate"]
+    has = np.isfinite(other)
+    assert np.array_equal(fused[~failed], checked[~failed])  # PatchMatch's checked planes stay first
+    assert np.all(fused[failed & has] == 12.5)
+    assert np.array_equal(fused[failed & ~has], plain[failed & ~has])  # the fills take the rest
+    assert not np.any(plain[failed & has] == 12.5)
+
+
+def test_fallback_preset_on_a_real_matcher_helps_where_patchmatch_fails():
+    # a narrow window and one iteration leave failures; the accurate preset's SGM has most of them right
+    sc = steps(levels=(4, 10, 16))
+    kw = dict(dense=True, radius=2, stride=1, iterations=1, left_right_max_diff=0.15, median_radius=1)
+    checked = patchmatch_stereo(sc.left, sc.right, sc.max_disparity, 0, **{**kw, "dense": False})
+    failed = np.isnan(checked) & np.isfinite(sc.disparity)
+    plain = patchmatch_stereo(sc.left, sc.right, sc.max_disparity, 0, **kw)
+    fused = patchmatch_stereo(sc.left, sc.right, sc.max_disparity, 0, fallback_preset="accurate", **kw)
+    bad = lambda d: np.mean(np.abs(d[failed] - sc.disparity[failed]) > 1)  # noqa: E731
+    assert failed.sum() > 50
+    assert bad(fused) < bad(plain) and bad(fused) < 0.2

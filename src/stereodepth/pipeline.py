@@ -505,13 +505,15 @@ _PRESETS["mccnn_fast"] = {
 
 # PatchMatch Stereo (optimize.patchmatch_stereo) works on the pair, not on a volume: the cost stage below is not
 # run, and the refinement's own steps are off (the optimizer has its left-right check, plane fill and weighted
-# median). Settings from benchmarks/slanted.py on the 15 MiddEval3-Q scenes (benchmarks/RESULTS.md).
+# median). Its left-right failures take the accurate preset's checked SGM disparity where that has one, then the
+# segment planes. Settings from benchmarks/slanted.py on the 15 MiddEval3-Q scenes (benchmarks/RESULTS.md).
 _PRESETS["slanted"] = {
     "images": {"colour": "rgb"},
     "cost": {"method": "census", "window": [9, 7]},
     "aggregation": {"method": "none"},
     "optimizer": {"method": "patchmatch", "radius": 14, "stride": 2, "iterations": 3, "ad_weight": 0.0,
-                  "census_weight": 1.0, "gamma": 20.0, "left_right_max_diff": 0.15, "segment_scale": 60.0},
+                  "census_weight": 1.0, "gamma": 20.0, "left_right_max_diff": 0.15, "segment_scale": 60.0,
+                  "median_radius": 8, "fallback_preset": "accurate"},
     "refinement": {"subpixel": "none", "uniqueness_ratio": 0.0, "left_right_check": False, "median_size": 0,
                    "speckle_size": 0, "fill": "background"}}
 
@@ -520,7 +522,8 @@ _DESCRIPTIONS = {"fast": "census + 4-path SGM on the pair downscaled by 2",
                  "accurate": "census + truncated gradient + 8-path SGM + full refinement",
                  "mccnn": "MC-CNN-accurate + cross-based aggregation + SGM + refinement (needs [learned])",
                  "mccnn_fast": "MC-CNN-fast + cross-based aggregation + SGM + refinement (needs [learned])",
-                 "slanted": "PatchMatch Stereo: slanted planes (29x29 window), census, strict LR check, segment plane fill"}
+                 "slanted": "PatchMatch Stereo: slanted planes (29x29 window), census, strict LR check; failures from "
+                             "accurate's checked SGM, then segment planes"}
 for _name, _config in _PRESETS.items():
     registry.presets.register(Preset(_name, _config, _DESCRIPTIONS[_name]))
 del _name, _config

@@ -32,7 +32,7 @@ for _method in (
     Method("patchmatch", "stereodepth.optimize.patchmatch_stereo:patchmatch_optimizer", 0.0, returns_volume=False,
            params=("radius", "stride", "iterations", "gamma", "alpha", "tau_colour", "tau_gradient", "max_slope",
                    "ad_weight", "census_weight", "census_window", "seed", "left_right_max_diff", "median_radius",
-                   "segment_scale", "memory_budget"),
+                   "segment_scale", "fallback_preset", "memory_budget"),
            description="PatchMatch Stereo, slanted planes on the pair (Bleyer, Rhemann & Rother 2011)"),
 ):
     optimizers.register(_method)

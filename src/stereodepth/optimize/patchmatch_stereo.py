@@ -31,8 +31,11 @@ whose views differ in exposure and lighting (benchmarks/RESULTS.md).
 
 Post-processing (:func:`patchmatch_stereo`): a left-right check, then with ``dense=True`` the plane-based fill and
 the weighted median of the filled pixels (:mod:`stereodepth.refine.plane_fill`); with ``segment_scale`` the
-failures inside well-fitted colour segments take their segment's plane first (:mod:`stereodepth.refine.segment_planes`;
-the ``slanted`` preset's choice).
+failures inside well-fitted colour segments take their segment's plane first (:mod:`stereodepth.refine.segment_planes`);
+with ``fallback_preset`` a cost-volume preset's own left-right-checked disparity comes before both fills. The
+``slanted`` preset uses both (``accurate``'s census + gradient SGM, then segments of scale 60): where PatchMatch's
+planes fail the check, its matching cost was misleading, and the choice among candidate planes by that same cost
+measured worse than any fill (benchmarks/RESULTS.md).
 
 Interface. PatchMatch does not search a cost volume (its disparities are continuous and its planes are tested on
 the fly), so it takes the pair, not an (H, W, D) volume: ``patchmatch_stereo(left, right, max_disparity,
@@ -367,14 +370,18 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
 
 def patchmatch_stereo(left: np.ndarray, right: np.ndarray, max_disparity: int, min_disparity: int = 0, *,
                       dense: bool = False, left_right_max_diff: float = 1.0, median_radius: int = 10,
-                      segment_scale: float | None = None, **params) -> np.ndarray:
+                      segment_scale: float | None = None, fallback_preset: str | None = None,
+                      **params) -> np.ndarray:
     """Disparity of the left view by PatchMatch Stereo: float32 (H, W), NaN where the left-right check fails.
 
     With ``dense=True`` the failures are filled from the planes of their nearest valid neighbours on the row (the
     lower disparity of the two, as the paper does) and then smoothed by a weighted median (window radius
     ``median_radius``, the adaptive support weights). With ``segment_scale`` set, the failures inside colour
     segments that a plane fits take that plane first (:func:`stereodepth.refine.segment_planes.segment_plane_fill`,
-    Felzenszwalb segments of that scale); the row fill takes the rest. ``params`` go to :func:`patchmatch_planes`.
+    Felzenszwalb segments of that scale); the row fill takes the rest. With ``fallback_preset`` (a preset that
+    matches on a cost volume, e.g. ``"accurate"``), a failure where that preset's own checked disparity
+    (:func:`stereodepth.match`, not dense) has a value takes it before either fill: two matchers fused in order of
+    confidence, PatchMatch's checked planes first. ``params`` go to :func:`patchmatch_planes`.
 
     Example:
         >>> import numpy as np
@@ -391,6 +398,7 @@ def patchmatch_stereo(left: np.ndarray, right: np.ndarray, max_disparity: int, m
     if segment_scale is not None and not (np.isfinite(segment_scale) and segment_scale > 0):
         raise InvalidInputError(f"patchmatch segment_scale must be > 0 (or None: no segment fill), got "
                                 f"{segment_scale!r}")
+    _check_fallback_preset(fallback_preset)
     result = patchmatch_planes(left, right, max_disparity, min_disparity, **params)
     disp_l, disp_r = result.disparity("left"), result.disparity("right")
     checked = left_right_check(disp_l, disp_r, left_right_max_diff)
@@ -403,9 +411,29 @@ def patchmatch_stereo(left: np.ndarray, right: np.ndarray, max_disparity: int, m
 
         by_segment = segment_plane_fill(checked, left, scale=segment_scale)
         filled = np.where(np.isnan(by_segment), filled, by_segment)
+    if fallback_preset is not None:
+        from ..pipeline import match
+
+        other = match(left, right, max_disparity, min_disparity, preset=fallback_preset,
+                      memory_budget=params.get("memory_budget"))
+        filled = np.where(invalid & np.isfinite(other), other, filled)
     gamma = float(params.get("gamma", 10.0))
     out = weighted_median(filled, _channels(left), invalid, median_radius, gamma)
     return np.clip(out, min_disparity, max_disparity).astype(np.float32)
+
+
+def _check_fallback_preset(name: str | None) -> None:
+    # refused before PatchMatch runs: an unknown preset, or one that would call PatchMatch again
+    if name is None:
+        return
+    from ..registry import presets
+
+    if not isinstance(name, str) or name not in presets:
+        raise InvalidInputError(f"patchmatch fallback_preset must be a preset name ({', '.join(presets)}) or "
+                                f"None, got {name!r}")
+    if presets[name].config.get("optimizer", {}).get("method") == "patchmatch":
+        raise InvalidInputError(f"patchmatch fallback_preset {name!r} runs PatchMatch itself; pick a preset "
+                                f"that matches on a cost volume, e.g. 'accurate'")
 
 
 def patchmatch_optimizer(volume, left: np.ndarray, right: np.ndarray, max_disparity: int, min_disparity: int = 0,
