@@ -15,13 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
-from stereodepth import match
-from stereodepth.datasets import middlebury2001, middlebury2003
-from stereodepth.datasets.sample import Sample
-from stereodepth.pipeline import PRESETS
-from stereodepth.optimize.patchmatch_stereo import patchmatch_stereo
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from middlebury_vs_opencv import DEFAULT_DATA  # noqa: E402
 
-DEFAULT_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+from stereodepth import match  # noqa: E402
+from stereodepth.datasets import middlebury2001, middlebury2003  # noqa: E402
+from stereodepth.datasets.sample import Sample  # noqa: E402
+from stereodepth.pipeline import PRESETS  # noqa: E402
+from stereodepth.optimize.patchmatch_stereo import patchmatch_stereo  # noqa: E402
 
 
 def main() -> None:
