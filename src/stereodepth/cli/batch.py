@@ -9,7 +9,8 @@ from typing import List, Optional
 import typer
 
 from ..registry import presets
-from .common import check_output_folder, console, guarded, parse_size
+from .common import (check_output_folder, check_rerun, console, guarded, parse_size, rerun_connect_option,
+                     rerun_option, rerun_url_option)
 
 # dask, the pipeline and the runner are imported in the command (``stereodepth --help`` stays fast).
 
@@ -49,6 +50,9 @@ def batch_command(
                                             "tcp://10.0.0.1:8786 (instead of a LocalCluster)."),
     retries: int = typer.Option(2, "--retries", help="Extra tries of a pair that fails for a reason a retry can "
                                 "change (a lost worker), before it is recorded failed."),
+    rerun: Optional[Path] = rerun_option(),
+    rerun_connect: bool = rerun_connect_option(),
+    rerun_url: Optional[str] = rerun_url_option(),
 ) -> None:
     """Match many pairs on Dask; a rerun skips what is done and valid.
 
@@ -62,6 +66,8 @@ def batch_command(
       stereodepth batch ../data/middlebury2014_trainingQ -o out --preset fast --workers 2
 
       stereodepth batch pairs.csv -o out -D 64 --scheduler tcp://127.0.0.1:8786
+
+      stereodepth batch ../data/middlebury2014_trainingQ -o out --preset fast --depth --rerun out.rrd
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
@@ -75,6 +81,7 @@ def batch_command(
         raise InvalidInputError(f"--threads-per-worker must be >= 1, got {threads_per_worker}")
     check_output_folder(output, "output")  # a file, under a file, read-only: before the cluster starts
     budget = parse_size(memory_budget, "--memory-budget") if memory_budget is not None else None
+    rerun_url = check_rerun(rerun, rerun_connect, rerun_url)
     network = method not in ("pipeline", "mccnn")
     if method == "mccnn":
         preset = "mccnn"
@@ -107,5 +114,9 @@ def batch_command(
             console.print(f"  failed: {r['name']}: {r.get('error')}", highlight=False, soft_wrap=True)
     console.print(f"{summary(records)}; {len(records) - len(computed)} skipped (already done)", highlight=False)
     console.print(f"  manifest: {output / 'manifest.jsonl'}", highlight=False, soft_wrap=True)
+    if rerun is not None or rerun_url is not None:
+        from ..interop.rerun import log_batch, write_log
+
+        write_log(rerun, rerun_url, "stereodepth batch", log_batch, records, output)
     if any(r["status"] != "done" for r in records):
         raise typer.Exit(code=1)

@@ -143,6 +143,41 @@ def _existing_ancestor(path: Path) -> Path:
     return probe
 
 
+def rerun_option():
+    """The ``--rerun FILE.rrd`` option of the commands that log to Rerun."""
+    return typer.Option(None, "--rerun", help="Also log the inputs, maps, clouds, cameras and timings to this Rerun "
+                        "recording (.rrd; the rerun extra; docs/rerun.md).")
+
+
+def rerun_connect_option():
+    """The ``--rerun-connect`` flag: stream to a running Rerun viewer (Rerun's local one unless ``--rerun-url``)."""
+    return typer.Option(False, "--rerun-connect", help="Stream the same to a running Rerun viewer (local: "
+                        "rerun+http://127.0.0.1:9876/proxy).")
+
+
+def rerun_url_option():
+    """The ``--rerun-url ADDR`` option: where ``--rerun-connect`` streams to (implies it)."""
+    return typer.Option(None, "--rerun-url", metavar="ADDR", help="The viewer to stream to, e.g. "
+                        "rerun+http://10.0.0.2:9876/proxy (implies --rerun-connect).")
+
+
+def check_rerun(path: Optional[Path], connect: bool = False, url: Optional[str] = None) -> Optional[str]:
+    """Check ``--rerun`` / ``--rerun-connect`` / ``--rerun-url`` before any work (the extra, a file or a viewer,
+    a writable ``.rrd``, a Rerun address); return the URL to stream to, or None."""
+    connect = connect or url is not None
+    if path is None and not connect:
+        return None
+    if path is not None and connect:
+        raise InvalidInputError("give --rerun FILE.rrd or --rerun-connect, not both")
+    from ..interop.rerun import require_rerun, resolve_url
+
+    require_rerun("--rerun" if path is not None else "--rerun-connect")
+    if path is not None:
+        check_output_file(path, "--rerun", (".rrd",))
+        return None
+    return resolve_url(url)
+
+
 def check_output_file(path: Optional[Path], option: str, suffixes: Iterable[str] = ()) -> None:
     """Raise InvalidInputError unless ``path`` (given with ``option``) can be written: its extension is one of
     ``suffixes`` (when given), it is not a folder, and its folder exists and takes new files. None passes."""

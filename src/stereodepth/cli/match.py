@@ -10,8 +10,8 @@ import typer
 
 from ..errors import InvalidInputError
 from ..registry import presets
-from .common import (check_input_file, check_output_file, console, guarded, load_scipy_blas_directly, parse_size,
-                     progress_bar)
+from .common import (check_input_file, check_output_file, check_rerun, console, guarded, load_scipy_blas_directly,
+                     parse_size, progress_bar, rerun_connect_option, rerun_option, rerun_url_option)
 
 if TYPE_CHECKING:
     from ..pipeline import Pipeline
@@ -59,7 +59,13 @@ def match_command(
                                 "(default) or refuse with the estimate."),
     depth: Optional[Path] = typer.Option(None, "--depth", help="Also write depth (PFM, baseline units); needs --calib."),
     cloud: Optional[Path] = typer.Option(None, "--cloud", help="Also write a coloured point cloud (PLY); needs --calib."),
-    viz: Optional[Path] = typer.Option(None, "--viz", help="Also write a colourised disparity PNG."),
+    viz: Optional[Path] = typer.Option(None, "--viz", help="Also write the figure (PNG): left image, disparity with "
+                                       "a colour bar, and with --gt the error map (docs/cli.md)."),
+    gt: Optional[Path] = typer.Option(None, "--gt", help="Ground-truth disparity (PFM, KITTI PNG, NPY) for the "
+                                      "--viz error map and its bad-2 rate."),
+    rerun: Optional[Path] = rerun_option(),
+    rerun_connect: bool = rerun_connect_option(),
+    rerun_url: Optional[str] = rerun_url_option(),
     method: str = typer.Option("pipeline", "--method", help="pipeline (--preset / --config), mccnn (the mccnn "
                                "preset) or a network: psmnet, gcnet, raft (needs the learned extra)."),
     weights: Optional[str] = typer.Option(None, "--weights", help="Network weights: a registry name (see "
@@ -76,7 +82,9 @@ def match_command(
 
       stereodepth match im0.png im1.png -o disp.pfm --calib calib.txt --dense --depth depth.pfm --cloud cloud.ply
 
-      stereodepth match im0.png im1.png -o disp.png -D 64 --preset fast --viz disp_color.png
+      stereodepth match im0.png im1.png -o disp.png -D 64 --preset fast --viz figure.png --gt disp0GT.pfm
+
+      stereodepth match im0.png im1.png -o disp.pfm --calib calib.txt --rerun match.rrd
 
       stereodepth match left.png right.png -o disp.pfm -D 191 --method psmnet --weights psmnet-kitti2015
 
@@ -91,9 +99,14 @@ def match_command(
     check_output_file(depth, "--depth", (".pfm",))
     check_output_file(cloud, "--cloud", (".ply",))
     check_output_file(viz, "--viz", (".png",))
-    targets = [p.resolve() for p in (output, depth, cloud, viz) if p is not None]
+    check_input_file(gt, "--gt")
+    if gt is not None and viz is None:
+        raise InvalidInputError("--gt is for the --viz figure's error map; add --viz FIGURE.png")
+    rerun_url = check_rerun(rerun, rerun_connect, rerun_url)
+    targets = [p.resolve() for p in (output, depth, cloud, viz, rerun) if p is not None]
     if len(set(targets)) != len(targets):
-        raise InvalidInputError("two outputs (-o, --depth, --cloud, --viz) name the same file; give each its own")
+        raise InvalidInputError("two outputs (-o, --depth, --cloud, --viz, --rerun) name the same file; give each "
+                                "its own")
     budget = parse_size(memory_budget, "--memory-budget") if memory_budget is not None else None
     if downscale is not None and downscale < 1:
         raise InvalidInputError(f"--downscale must be 1 or more, got {downscale}")
@@ -119,6 +132,7 @@ def match_command(
         check_network_range(method, max_disparity, min_disparity)  # a range the network cannot serve, in flags
     left_img, right_img = read_image(left), read_image(right)  # the pair is checked before any model loads
     validate_pair(left_img, right_img)
+    gt_disp = _read_gt(gt, left_img.shape[:2]) if gt is not None else None
     if not network:  # a network pads the pair to its own range (check_network_range above)
         validate_disparity_range(max_disparity, min_disparity, left_img.shape[1])
     if method == "mccnn":
@@ -168,25 +182,49 @@ def match_command(
     restore_imports()
     with staged_outputs() as stage:  # every output appears at the end, or none (a failing --cloud keeps no -o)
         write_disparity(stage.file(output), disp)
-        if depth is not None or cloud is not None:
+        logging = rerun is not None or rerun_url is not None
+        z = points = colours = None
+        if cal is not None and (depth is not None or cloud is not None or logging):
             from ..depth import disparity_to_depth, disparity_to_points
-        if depth is not None:
-            write_depth(stage.file(depth), disparity_to_depth(disp, cal.focal, cal.baseline, cal.doffs))
-        if cloud is not None:
+
+            z = disparity_to_depth(disp, cal.focal, cal.baseline, cal.doffs)
             points, colours = disparity_to_points(disp, cal, image=left_img, bit_depth=bit_depth)
+        if depth is not None:
+            write_depth(stage.file(depth), z)
+        if cloud is not None:
             write_ply(stage.file(cloud), points, colours)
         if viz is not None:
-            from ..viz import write_disparity_png
+            from ..viz.figure import match_figure, write_figure
 
             vmin = cal.vmin if cal is not None and cal.vmin is not None else None
             vmax = cal.vmax if cal is not None and cal.vmax is not None else None
-            write_disparity_png(stage.file(viz), disp, vmin=vmin, vmax=vmax)
-    written = [p for p in (output, depth, cloud, viz) if p is not None]
+            write_figure(stage.file(viz), match_figure(left_img, disp, gt_disp, vmin=vmin, vmax=vmax))
+        if logging:
+            from ..interop.rerun import log_stereo, rerun_log
+
+            with rerun_log(stage.file(rerun) if rerun is not None else None, rerun_url, "stereodepth match") as log:
+                log_stereo(log, left_img, right_img, disp, cal, z, points, colours)
+                log.timing("match", elapsed)
+    written = [p for p in (output, depth, cloud, viz, rerun) if p is not None]
     valid = 100.0 * float((disp == disp).mean())
     console.print(f"{disp.shape[1]}x{disp.shape[0]}, disparities {min_disparity}..{max_disparity}: "
                   f"{valid:.1f}% valid in {elapsed:.2f} s")
     for path in written:
         console.print(f"  wrote {path}")
+
+
+def _read_gt(path: Path, shape: tuple[int, int]):
+    """The ``--gt`` disparity (NaN where unknown), which must have the left image's size."""
+    import numpy as np
+
+    from ..io.disparity import read_disparity
+
+    gt = np.asarray(read_disparity(path), np.float32)
+    gt[~np.isfinite(gt)] = np.nan
+    if gt.shape != tuple(shape):
+        raise InvalidInputError(f"--gt {path} is {gt.shape[1]}x{gt.shape[0]} but the left image is "
+                                f"{shape[1]}x{shape[0]}")
+    return gt
 
 
 def _use_weights(pipe: "Pipeline", weights: str, device: str) -> None:

@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 
 from ..errors import InvalidInputError
-from .common import console, guarded
+from .common import check_rerun, console, guarded, rerun_connect_option, rerun_option, rerun_url_option
 
 
 @guarded
@@ -39,6 +39,11 @@ def mvs_command(
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Compute the views on the Dask scheduler at "
                                             "this address (tcp://host:8786); OUT must be on a folder every worker "
                                             "can reach."),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="Write OUT/figures/<view>.png: each image "
+                                 "beside its depth map with a colour bar."),
+    rerun: Optional[Path] = rerun_option(),
+    rerun_connect: bool = rerun_connect_option(),
+    rerun_url: Optional[str] = rerun_url_option(),
 ) -> None:
     """Depth and normal maps for every view, fused into one point cloud (and meshed with --mesh).
 
@@ -56,6 +61,8 @@ def mvs_command(
       stereodepth mvs scene/ -o /shared/out --scheduler tcp://head:8786
 
       stereodepth mvs scene/ -o out --method mvsnet --weights mvsnet.pt
+
+      stereodepth mvs ../shared/data/mvs/strecha_fountain_P11 -o fountain --scale 0.25 --rerun fountain.rrd
     """
     from ..mvs import read_scene
     from ..mvs.run import check_min_views, methods
@@ -105,6 +112,7 @@ def mvs_command(
     if (workers is not None or scheduler is not None) and method == "voxels":
         raise InvalidInputError("--workers and --scheduler need --method patchmatch or planesweep")
     check_output_folder(output)
+    rerun_url = check_rerun(rerun, rerun_connect, rerun_url)
     scene = read_scene(scene_path, rng)
     check_min_views(scene, method, min_views)
     scene = undistorted(scene, output)
@@ -117,14 +125,17 @@ def mvs_command(
     if scale != 1.0:
         scene = scene.scaled(scale)
     run_dense(scene, output, method, views, rng, min_views, budget, workers, scheduler,
-              mesh_depth=mesh_depth if mesh else None, mesh_trim=mesh_trim, **params)
+              mesh_depth=mesh_depth if mesh else None, mesh_trim=mesh_trim, figures=figures, rerun=rerun,
+              rerun_url=rerun_url, **params)
 
 
 def run_dense(scene, output: Path, method: str, views: int, rng, min_views: int, budget: int | None,
               workers: int | None, scheduler: str | None, *, mesh_depth: int | None, mesh_trim: float,
-              **params) -> None:
+              figures: bool = False, rerun: Path | None = None, rerun_url: str | None = None, **params) -> None:
     """The dense stage of ``mvs`` and ``reconstruct`` on a pinhole scene: every view's maps into the workspace at
-    ``output`` (a progress bar per pass), fusion, the summary outputs (and the mesh with ``mesh_depth``)."""
+    ``output`` (a progress bar per pass), fusion, the summary outputs (and the mesh with ``mesh_depth``), with
+    ``figures`` OUT/figures/, with ``rerun`` / ``rerun_url`` the Rerun log, all staged with the summary."""
+    from ..io import staged_outputs
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from ..mvs.run import compute, write_outputs
@@ -137,9 +148,27 @@ def run_dense(scene, output: Path, method: str, views: int, rng, min_views: int,
                             total=n * passes)
         result = compute(scene, method, views, rng, min_views, progress=lambda stage, i: bar.advance(task),
                          out=output, memory_budget=budget, workers=workers, scheduler=scheduler, **params)
-    write_outputs(scene, result, output, mesh_depth=mesh_depth, mesh_trim=mesh_trim)
+    with staged_outputs() as stage:  # the figures and the .rrd appear with the summary outputs, or none of them
+        if figures:
+            _write_figures(stage.folder(output / "figures"), scene, result.depths)
+        if rerun is not None or rerun_url is not None:
+            from ..interop.rerun import log_scene, rerun_log
+
+            with rerun_log(stage.file(rerun) if rerun is not None else None, rerun_url, "stereodepth mvs") as log:
+                log_scene(log, scene, result.depths, result.cloud)
+                for stage_name, seconds in result.seconds.items():
+                    log.timing(stage_name, seconds)
+        write_outputs(scene, result, output, mesh_depth=mesh_depth, mesh_trim=mesh_trim)
     console.print(f"{len(result.cloud)} fused points; depth maps {result.seconds['depth']:.1f} s, fusion "
                   f"{result.seconds['fusion']:.1f} s; wrote {output}", highlight=False, soft_wrap=True)
+
+def _write_figures(folder: Path, scene, depths) -> None:
+    """``<stem>.png`` per view: the image beside its depth map (:func:`stereodepth.viz.figure.depth_figure`)."""
+    from ..viz.figure import depth_figure, write_figure
+
+    for i, view in enumerate(scene.views):
+        write_figure(folder / f"{view.stem}.png", depth_figure(view.image(), depths[i], title=view.name))
+
 
 def undistorted(scene, output: Path):
     """Dense matching only ever sees pinhole views (as COLMAP's image_undistorter prepares them): views with a lens

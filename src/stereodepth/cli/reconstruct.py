@@ -22,7 +22,7 @@ from typing import Optional
 import typer
 
 from ..errors import InvalidInputError
-from .common import check_output_folder, console, guarded
+from .common import check_output_folder, check_rerun, console, guarded, rerun_connect_option, rerun_option, rerun_url_option
 
 
 @guarded
@@ -46,6 +46,9 @@ def reconstruct_command(
                                           "many processes."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dense views on the Dask scheduler at this "
                                             "address; OUT must be on a folder every worker can reach."),
+    rerun: Optional[Path] = rerun_option(),
+    rerun_connect: bool = rerun_connect_option(),
+    rerun_url: Optional[str] = rerun_url_option(),
 ) -> None:
     """Photos to cameras, depth maps, a fused cloud and (with --mesh) a mesh: sfm, undistortion, mvs in one go.
 
@@ -59,6 +62,8 @@ def reconstruct_command(
       stereodepth reconstruct photos/ -o model --mesh --max-image-size 1600
 
       stereodepth reconstruct photos/ -o /shared/model --scheduler tcp://head:8786
+
+      stereodepth reconstruct photos/ -o model --scale 0.25 --rerun model.rrd
     """
     from ..mvs.mesh import require_pycolmap
     from ..mvs.run import methods
@@ -83,6 +88,7 @@ def reconstruct_command(
         raise InvalidInputError("give --workers or --scheduler, not both")
     budget = parse_size(memory_budget, "--memory-budget") if memory_budget is not None else None
     check_output_folder(output, "-o")
+    rerun_url = check_rerun(rerun, rerun_connect, rerun_url)
     require_pycolmap()
     scene = _sparse_model(images, output, options, photos, chosen)
     from .mvs import run_dense, undistorted
@@ -92,7 +98,7 @@ def reconstruct_command(
     if scale != 1.0:
         scene = scene.scaled(scale)
     run_dense(scene, output, method, views, None, min_views, budget, workers, scheduler,
-              mesh_depth=10 if mesh else None, mesh_trim=7.0)
+              mesh_depth=10 if mesh else None, mesh_trim=7.0, rerun=rerun, rerun_url=rerun_url)
 
 
 def _inputs_key(photos, options) -> dict:

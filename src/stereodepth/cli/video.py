@@ -8,7 +8,8 @@ from typing import Optional
 import typer
 
 from ..registry import presets
-from .common import check_input_file, check_output_folder, console, guarded, progress_bar
+from .common import (check_input_file, check_output_folder, check_rerun, console, guarded, progress_bar,
+                     rerun_connect_option, rerun_option, rerun_url_option)
 
 # OpenCV, the pipeline and dask are imported in the command (``stereodepth --help`` stays fast).
 
@@ -29,6 +30,9 @@ def video_command(
     workers: int = typer.Option(0, "--workers", "-w", help="Dask LocalCluster workers (0 = in this process)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Address of a running Dask scheduler."),
     chunk: int = typer.Option(8, "--chunk", help="Frames per chunk sent to the workers."),
+    rerun: Optional[Path] = rerun_option(),
+    rerun_connect: bool = rerun_connect_option(),
+    rerun_url: Optional[str] = rerun_url_option(),
 ) -> None:
     """Match a stereo video frame by frame, in order; print the throughput.
 
@@ -37,6 +41,8 @@ def video_command(
       stereodepth video left.avi right.avi -o out -D 64 --pfm
 
       stereodepth video sbs.mp4 --sbs -o out -D 64 --rig rig.yaml --workers 2
+
+      stereodepth video left.avi right.avi -o out -D 64 --pfm --rerun video.rrd
     """
     from ..batch.video import match_video
     from ..errors import InvalidInputError
@@ -54,6 +60,7 @@ def video_command(
         raise InvalidInputError(f"--workers must be >= 0, got {workers}")
     if chunk < 1:
         raise InvalidInputError(f"--chunk must be >= 1 frame, got {chunk}")
+    rerun_url = check_rerun(rerun, rerun_connect, rerun_url)
     pipe = build_pipeline(preset, config, None, None, None)
     with progress_bar("matching frames") as bar:
         info = match_video(left, right, output, max_disparity=max_disparity, min_disparity=min_disparity, sbs=sbs,
@@ -62,3 +69,7 @@ def video_command(
     console.print(f"{info['frames']} frames of {info['size'][0]}x{info['size'][1]}: {info['fps']:.2f} fps",
                   highlight=False)
     console.print(f"  wrote {info['video']}", highlight=False, soft_wrap=True)
+    if rerun is not None or rerun_url is not None:
+        from ..interop.rerun import log_video, write_log
+
+        write_log(rerun, rerun_url, "stereodepth video", log_video, left, sbs, output, info)
