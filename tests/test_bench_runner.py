@@ -100,3 +100,28 @@ def test_dataset_filter_and_bad_workers(root, tmp_path):
         run([root], resolve_all("opencv-bm"), tmp_path / "o", datasets={"eth3d"})
     with pytest.raises(FileFormatError, match="workers"):
         run([root], resolve_all("opencv-bm"), tmp_path / "o", workers=0)
+
+
+def test_a_method_that_fails_while_writing_leaves_none_of_its_files(root, tmp_path, monkeypatch):
+    """issue 23: a scene's files appear with its record or not at all (here the paper figure, written after the
+    map and the thumbnails, fails for the first Middlebury 2014 scene)."""
+    from stereodepth.errors import FileFormatError
+
+    real = runner.write_scene_figure
+
+    def fails_on_art(path, sample, *args):
+        if sample.name == "Art":
+            raise FileFormatError("disk full")
+        return real(path, sample, *args)
+
+    monkeypatch.setattr(runner, "write_scene_figure", fails_on_art)
+    out = tmp_path / "out"
+    with pytest.raises(FileFormatError, match="disk full"):
+        run([root], resolve_all("opencv-bm"), out)
+    assert not (out / "scenes" / "middlebury2014" / "Art").exists()  # no map, thumbnail or empty folder
+    done = sorted(p.parent.name for p in out.rglob("*.json"))
+    assert done == ["000000", "tsukuba"]  # the scenes before it, complete
+    for record in out.rglob("*.json"):
+        for f in json.loads(record.read_text())["files"].values():
+            assert (out / f).is_file()
+    assert not [p for p in out.rglob(".*")]

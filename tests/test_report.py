@@ -87,3 +87,30 @@ def test_html_references_only_local_files(bench_out):
         assert (out / src).is_file(), src
     for r in result.records:
         assert f'data-scene="{r["key"]}"' in html
+
+
+def test_report_appears_whole_or_leaves_the_earlier_one(bench_out, tmp_path, monkeypatch):
+    """issue 23: a failure while writing the report (here the HTML page, written after the tables and plots are
+    built) leaves no new file, and an earlier report as it was."""
+    import stereodepth.bench.report as report
+
+    result, _, _ = bench_out
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("no space left")
+
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    monkeypatch.setattr(report, "html_report", broken)
+    with pytest.raises(RuntimeError):
+        write_report(result, fresh)
+    assert not list(fresh.iterdir())
+    monkeypatch.undo()
+    earlier = tmp_path / "earlier"
+    write_report(result, earlier, command="first")
+    before = {p: p.read_bytes() for p in earlier.rglob("*") if p.is_file()}
+    monkeypatch.setattr(report, "html_report", broken)
+    monkeypatch.setattr(report, "markdown_report", lambda *a: "# second\n")
+    with pytest.raises(RuntimeError):
+        write_report(result, earlier, command="second")
+    assert {p: p.read_bytes() for p in earlier.rglob("*") if p.is_file()} == before

@@ -4,6 +4,7 @@ import re
 import shutil
 import subprocess
 
+import numpy as np
 import pytest
 
 from bench_fixtures import kitti_split, legacy_scene, middlebury2014_scene
@@ -22,8 +23,8 @@ def test_report_in_headless_chromium(tmp_path):
     out = tmp_path / "out"
     result = run([root], resolve_all("opencv-sgbm,opencv-bm"), out)
     index = write_report(result, out)
-    proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr",
-                           "--v=0", "--virtual-time-budget=10000", f"--user-data-dir={tmp_path / 'profile'}",
+    proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
+                           "--enable-unsafe-swiftshader", "--enable-logging=stderr", "--v=0", "--virtual-time-budget=10000", f"--user-data-dir={tmp_path / 'profile'}",
                            "--dump-dom", index.as_uri()], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     dom = proc.stdout
@@ -35,8 +36,41 @@ def test_report_in_headless_chromium(tmp_path):
         assert '<div class="scene" id="scene-' in dom and f'data-scene="{key}"' in dom
     images = re.findall(r"<img [^>]*>", dom)
     plots = len(list((out / "plots").glob("*.svg")))
-    assert len(images) == plots + len(keys) * (2 + 2 * 2)  # left, GT, and per method its map and its errors
+    # left, GT, and per method its map, its errors and its paper figure
+    assert len(images) == plots + len(keys) * (2 + 2 * 3)
     broken = [i for i in images if re.search(r'class="[^"]*\bbroken\b', i)]
     assert not broken, broken  # every image loaded (onerror marks the broken ones)
     console = [line for line in proc.stderr.splitlines() if "CONSOLE" in line]
     assert not console, console
+    # the 3D viewer of each calibrated scene's cloud (the first method's), embedded; tsukuba has no calibration
+    frames = re.findall(r'<iframe class="viewer" src="([^"]+)"', dom)
+    assert sorted(frames) == sorted(r["files"]["view"] for r in result.records if r["method"] == "opencv-sgbm"
+                                    and r["key"] != "middlebury2001/tsukuba")
+    assert len(frames) == 2
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium not installed; the viewer test needs it")
+def test_report_viewer_pages_load_and_draw_the_cloud(tmp_path):
+    from test_viewer import page_payload
+    from test_viewer_chromium import chromium
+
+    from stereodepth.bench.pictures import VIEW_BUDGET
+    from stereodepth.depth import disparity_to_points
+    from stereodepth.io import read_pfm
+
+    root = tmp_path / "data"
+    middlebury2014_scene(root / "Art", seed=0)
+    out = tmp_path / "out"
+    result = run([root], resolve_all("opencv-sgbm"), out)
+    write_report(result, out)
+    record = result.records[0]
+    page = out / record["files"]["view"]
+    item = page_payload(page.read_text())["items"][0]
+    disp = read_pfm(out / record["files"]["disparity"])
+    disp[~np.isfinite(disp)] = np.nan
+    points, _ = disparity_to_points(disp, result.scenes[0].load().calib)
+    assert item["kind"] == "cloud" and item["total"] == len(points) and item["points"]["shape"][0] == min(len(points),
+                                                                                                   VIEW_BUDGET)
+    report, console = chromium(tmp_path, page)
+    assert not console, console
+    assert report["items"][0]["drawn"] == item["points"]["shape"][0] > 1000

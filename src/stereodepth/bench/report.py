@@ -3,7 +3,10 @@
 Everything the page shows is a local file beside it (thumbnails, SVG plots); it loads nothing from the network.
 Files written under ``out/``: ``results.md``, ``summary.csv``, ``scenes.csv`` (headline columns),
 ``metrics.csv`` (every metric, one row per scene, method and region), ``results.json``, ``plots/*.svg``,
-``index.html``. Each is written atomically.
+``index.html``. They appear together or not at all (:func:`stereodepth.io.staged_outputs`): a failure while
+writing them leaves an earlier report as it was. Each scene's section shows its thumbnails, every method's paper
+figure (error map with its colour bar) and, for calibrated scenes, the first method's cloud in the 3D viewer
+(``<method>_view.html``, embedded in an ``<iframe>``).
 """
 
 from __future__ import annotations
@@ -14,15 +17,10 @@ from collections import defaultdict
 from html import escape
 from pathlib import Path
 
-from ..io.atomic import atomic_write_bytes
+from ..io.atomic import staged_outputs
 from ..viz import svg
 from .runner import BenchResult, safe_name
 from .tables import long_rows, markdown, scene_rows, summary_rows, timing_rows, to_csv, value
-
-
-def _write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def _by_dataset(records: list[dict]) -> dict[str, list[dict]]:
@@ -121,7 +119,8 @@ CSS = """body{font-family:sans-serif;margin:1.5em;color:#222}table{border-collap
 td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}td:first-child,td:nth-child(2),td:nth-child(3),
 th{text-align:left}th{background:#f0f0f0}.scene{margin:1em 0;padding:.5em;border-top:1px solid #ccc}
 .tiles{display:flex;flex-wrap:wrap;gap:6px}figure{margin:0}figcaption{font-size:12px}.thumb{max-width:320px}
-img.broken{outline:3px solid red}.plot{max-width:100%}code{background:#f4f4f4}"""
+img.broken{outline:3px solid red}.plot{max-width:100%}code{background:#f4f4f4}.paper{max-width:100%}
+iframe.viewer{width:100%;max-width:960px;height:560px;border:1px solid #ccc}"""
 
 
 def html_report(result: BenchResult, plot_files: list[str], command: str | None = None) -> str:
@@ -166,10 +165,16 @@ def html_report(result: BenchResult, plot_files: list[str], command: str | None 
             tiles.append(f"<figure>{_img(r['files']['error'], key + ' ' + r['method'] + ' errors')}"
                          f"<figcaption>{escape(r['method'])} errors &gt; {r['error_threshold']:g} px "
                          f"(red), missing (blue)</figcaption></figure>")
+        papers = [f"<figure>{_img(r['files']['figure'], key + ' ' + r['method'] + ' figure', 'paper')}"
+                  f"<figcaption>{escape(r['method'])}: left, disparity, |error| against GT</figcaption></figure>"
+                  for r in srecs if "figure" in r["files"]]
+        views = [f'<iframe class="viewer" src="{escape(r["files"]["view"])}" title="{escape(key)} cloud" '
+                 f'loading="lazy"></iframe><p>{escape(r["method"])}: the cloud in 3D (drag to turn)</p>'
+                 for r in srecs if "view" in r["files"]]
         parts.append(f'<div class="scene" id="scene-{escape(safe_name(key))}" data-scene="{escape(key)}">'
                      f"<h3>{escape(key)} ({first['width']}x{first['height']}, disparities "
                      f"{first['min_disparity']}..{first['max_disparity']})</h3>"
-                     f'<div class="tiles">{"".join(tiles)}</div></div>')
+                     f'<div class="tiles">{"".join(tiles)}</div>{"".join(papers)}{"".join(views)}</div>')
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"
 
@@ -179,21 +184,22 @@ def write_report(result: BenchResult, out: str | Path, command: str | None = Non
     out = Path(out)
     methods = [m.name for m in result.methods]
     plot_svgs = plots(result.records, methods)
-    for name, text in plot_svgs.items():
-        _write(out / "plots" / name, text)
-    _write(out / "results.md", markdown_report(result, command))
-    _write(out / "summary.csv", to_csv(summary_rows(result.records)))
-    _write(out / "scenes.csv", to_csv(scene_rows(result.records)))
-    _write(out / "metrics.csv", to_csv(long_rows(result.records)))
-    _write(out / "timing.csv", to_csv(timing_rows(result.records)))
+    texts = {"results.md": markdown_report(result, command), "summary.csv": to_csv(summary_rows(result.records)),
+             "scenes.csv": to_csv(scene_rows(result.records)), "metrics.csv": to_csv(long_rows(result.records)),
+             "timing.csv": to_csv(timing_rows(result.records))}
     doc = {"command": command, "methods": [{"name": m.name, "spec": m.spec, "fingerprint": m.fingerprint}
                                            for m in result.methods],
            "summary": summary_rows(result.records), "timing": timing_rows(result.records),
            "skipped": [{"path": p, "reason": why} for p, why in result.skipped], "records": result.records}
-    _write(out / "results.json", json.dumps(_jsonable(doc), indent=1) + "\n")
-    index = out / "index.html"
-    _write(index, html_report(result, list(plot_svgs), command))
-    return index
+    texts["results.json"] = json.dumps(_jsonable(doc), indent=1) + "\n"
+    texts["index.html"] = html_report(result, list(plot_svgs), command)
+    with staged_outputs() as stage:  # the whole report, or (on a failure) the earlier one untouched
+        plots_dir = stage.folder(out / "plots")
+        for name, text in plot_svgs.items():
+            (plots_dir / name).write_text(text, encoding="utf-8")
+        for name, text in texts.items():
+            stage.file(out / name).write_text(text, encoding="utf-8")
+    return out / "index.html"
 
 
 def _jsonable(obj):

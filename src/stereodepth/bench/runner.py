@@ -5,10 +5,15 @@ Layout of the output folder::
     out/scenes/<dataset>/<scene>/left.png, gt.png            thumbnails (fixed colour range, see viz.display_range)
     out/scenes/<dataset>/<scene>/<method>.pfm                 the full disparity map (NaN stored as inf)
     out/scenes/<dataset>/<scene>/<method>.png, <method>_err.png  thumbnails of the map and its error map
-    out/scenes/<dataset>/<scene>/<method>.json                the record: scores, curve, time (written last)
+    out/scenes/<dataset>/<scene>/<method>_fig.png             the paper figure: left, disparity, error (colour bars)
+    out/scenes/<dataset>/<scene>/<method>_view.html           the first method's cloud in the 3D viewer (calibrated
+                                                              scenes)
+    out/scenes/<dataset>/<scene>/<method>.json                the record: scores, curve, time
 
-Every file is written atomically, and the record last, so a record on disk means the scene is done: a resumed run
-skips every (scene, method) whose record exists with the same method fingerprint, unless ``force``.
+A (scene, method)'s files appear together with its record or not at all (:func:`stereodepth.io.staged_outputs`),
+so a record on disk means the scene is done: a resumed run skips every (scene, method) whose record exists with
+the same method fingerprint, unless ``force``. A run that fails mid-way keeps the finished scenes (that is what
+it resumes from) and nothing of the one that failed.
 
 Times are wall-clock seconds of the method call alone (loading and scoring excluded), after one untimed warm-up
 call per method and process on a small synthetic pair, so that one-off JIT compilation is not counted.
@@ -29,11 +34,12 @@ import numpy as np
 
 from ..datasets.discover import SceneRef, discover
 from ..errors import FileFormatError
-from ..io.atomic import atomic_write_bytes
+from ..io.atomic import staged_outputs
 from ..io.images import write_image
 from ..io.pfm import write_pfm
 from ..viz import colorize_disparity, display_range, error_map, thumbnail
 from .methods import Method
+from .pictures import scene_view, write_scene_figure
 from .scoring import is_kitti, score
 
 THUMB_WIDTH = 320
@@ -95,13 +101,11 @@ def run_scene(ref: SceneRef, methods: list[Method], out: str | os.PathLike, forc
     sample = ref.load()
     if sample.gt is None:
         raise FileFormatError(f"scene {ref.key} ({ref.path}) has no ground truth to score against")
-    folder.mkdir(parents=True, exist_ok=True)
     vmin, vmax = display_range(sample.gt, sample.calib, max_disparity=sample.max_disparity)
     kitti = is_kitti(sample)
-    if force or not (folder / "left.png").is_file():
-        write_image(folder / "left.png", thumbnail(sample.left, max_width=THUMB_WIDTH))
-    if force or not (folder / "gt.png").is_file():
-        write_image(folder / "gt.png", thumbnail(colorize_disparity(sample.gt, vmin=vmin, vmax=vmax), max_width=THUMB_WIDTH))
+    thumbs = {"left.png": lambda: thumbnail(sample.left, max_width=THUMB_WIDTH),
+              "gt.png": lambda: thumbnail(colorize_disparity(sample.gt, vmin=vmin, vmax=vmax), max_width=THUMB_WIDTH)}
+    thumbs = {k: f for k, f in thumbs.items() if force or not (folder / k).is_file()}  # written with the first record
     h, w = sample.shape
     dmin = sample.min_disparity
     dmax = min(sample.max_disparity, dmin + w - 1)  # a range wider than the image cannot be searched
@@ -116,20 +120,32 @@ def run_scene(ref: SceneRef, methods: list[Method], out: str | os.PathLike, forc
             raise FileFormatError(f"method {m.name} returned a {disp.shape} map for the {h}x{w} scene {ref.key}")
         scores = score(sample, disp)
         base = safe_name(m.name)
-        write_pfm(folder / f"{base}.pfm", disp)
-        write_image(folder / f"{base}.png", thumbnail(colorize_disparity(disp, vmin=vmin, vmax=vmax), max_width=THUMB_WIDTH))
-        write_image(folder / f"{base}_err.png",
-                    thumbnail(error_map(disp, sample.gt, threshold=_error_threshold(kitti)), max_width=THUMB_WIDTH))
         rel = folder.relative_to(out).as_posix()
-        record = {
-            "dataset": ref.dataset, "scene": ref.name, "key": ref.key, "path": ref.path,
-            "method": m.name, "spec": m.spec, "fingerprint": m.fingerprint, "time_s": elapsed,
-            "height": h, "width": w, "min_disparity": dmin, "max_disparity": sample.max_disparity, "searched_max": dmax,
-            "error_threshold": _error_threshold(kitti), "display_range": [vmin, vmax], **scores,
-            "files": {"left": f"{rel}/left.png", "gt": f"{rel}/gt.png", "disparity": f"{rel}/{base}.pfm",
-                      "thumb": f"{rel}/{base}.png", "error": f"{rel}/{base}_err.png"},
-        }
-        atomic_write_bytes(record_path(out, ref, m), _json_bytes(record))
+        files = {"left": f"{rel}/left.png", "gt": f"{rel}/gt.png", "disparity": f"{rel}/{base}.pfm",
+                 "thumb": f"{rel}/{base}.png", "error": f"{rel}/{base}_err.png", "figure": f"{rel}/{base}_fig.png"}
+        with staged_outputs() as stage:  # the method's files and its record together, or none of them
+            for name, make in thumbs.items():
+                write_image(stage.file(folder / name), make())
+            write_pfm(stage.file(folder / f"{base}.pfm"), disp)
+            write_image(stage.file(folder / f"{base}.png"),
+                        thumbnail(colorize_disparity(disp, vmin=vmin, vmax=vmax), max_width=THUMB_WIDTH))
+            write_image(stage.file(folder / f"{base}_err.png"),
+                        thumbnail(error_map(disp, sample.gt, threshold=_error_threshold(kitti)), max_width=THUMB_WIDTH))
+            write_scene_figure(stage.file(folder / f"{base}_fig.png"), sample, disp, vmin, vmax,
+                               _error_threshold(kitti))
+            view = scene_view(sample, disp, f"{ref.key}: {m.name}") if m is methods[0] else None
+            if view is not None:  # the first method's cloud, for calibrated scenes
+                stage.file(folder / f"{base}_view.html").write_bytes(view.encode("utf-8"))
+                files["view"] = f"{rel}/{base}_view.html"
+            record = {
+                "dataset": ref.dataset, "scene": ref.name, "key": ref.key, "path": ref.path,
+                "method": m.name, "spec": m.spec, "fingerprint": m.fingerprint, "time_s": elapsed,
+                "height": h, "width": w, "min_disparity": dmin, "max_disparity": sample.max_disparity,
+                "searched_max": dmax, "error_threshold": _error_threshold(kitti), "display_range": [vmin, vmax],
+                **scores, "files": files,
+            }
+            stage.file(record_path(out, ref, m)).write_bytes(_json_bytes(record))
+        thumbs = {}
         records.append(record)
     order = {m.name: i for i, m in enumerate(methods)}
     return sorted(records, key=lambda r: order[r["method"]])

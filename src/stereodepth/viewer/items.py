@@ -205,3 +205,9 @@ def load_items(paths, budget: int = DEFAULT_BUDGET) -> list[dict]:
             items.append(image if image is not None else _map_file(path))
     return items
 
+
+
+def cloud_item(name: str, points: np.ndarray, colors: np.ndarray | None = None,
+               budget: int = DEFAULT_BUDGET) -> dict:
+    """A cloud item of points already in memory (N, 3), decimated to ``budget`` (as a PLY file's is)."""
+    return _cloud(Path(name), budget, np.asarray(points), colors)
