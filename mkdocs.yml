@@ -67,6 +67,7 @@ nav:
       - Depth from focus and defocus: focus.md
       - "Scale-out: batches, tiles, video": scale-out.md
       - "Looking at results: the viewer": viewer.md
+      - "Logging to Rerun": rerun.md
       - The depth–disparity explorer: explorer.md
   - API reference:
       - stereodepth: api/stereodepth.md
