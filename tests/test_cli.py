@@ -222,10 +222,15 @@ def test_match_cloud_matches_depth_and_left_colours(cli):
 
 
 def test_match_viz_uses_calib_vmin_vmax(cli):
+    """The figure holds the left image and the disparity coloured over calib's vmin..vmax, pixel for pixel."""
     out = cli["base"] / "full"
     viz = read_image(out / "viz.png")
     disp = read_disparity(out / "disp.pfm")
-    np.testing.assert_array_equal(viz, colorize_disparity(disp, vmin=4, vmax=16))
+    def found(panel):  # the panel appears in the figure pixel for pixel (float sums: below one grey level)
+        return cv2.matchTemplate(viz, panel, cv2.TM_SQDIFF).min() < 0.5
+
+    assert found(colorize_disparity(disp, vmin=4, vmax=16)) and found(cli["rgb"].left)
+    assert not found(colorize_disparity(disp, vmin=0, vmax=20))
 
 
 def test_match_kitti_png_with_toml_config(cli):
