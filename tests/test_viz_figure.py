@@ -28,7 +28,7 @@ def _found(image, panel) -> bool:
 def test_ticks_are_round_numbers_inside_the_range():
     assert _ticks(0, 8) == [0, 2, 4, 6, 8]
     assert _ticks(7, 65) == [20, 40, 60]  # (65 - 7) / 4 = 14.5 -> steps of 20
-    assert np.allclose(_ticks(0.0, 1.0), [0, 0.2, 0.4, 0.6, 0.8, 1.0])
+    assert _ticks(0.0, 1.0) == [0, 0.5, 1.0]
 
 
 def test_error_image_hand_values():
