@@ -210,3 +210,13 @@ def test_a_failing_block_leaves_no_recording(tmp_path):
             log.timing("a", 1.0)
             raise RuntimeError("boom")
     assert not list(tmp_path.iterdir())
+
+
+def test_nothing_imports_rerun_at_load_time():
+    import subprocess
+
+    code = ("import sys, stereodepth, stereodepth.cli.app, stereodepth.interop, stereodepth.interop.rerun; "
+            "import stereodepth.cli.match, stereodepth.cli.mvs, stereodepth.cli.batch, stereodepth.cli.video; "
+            "print('rerun' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "False", out.stderr
