@@ -105,8 +105,8 @@ def test_mvs_logs_every_camera_pose_in_rerun_conventions(scene_dir, tmp_path):
     for i, view in enumerate(scene.views):
         pose = log[f"world/cameras/{view.stem}"]
         assert pose["Transform3D:relation"][0] == [rr.TransformRelation.ParentFromChild.value]
-        np.testing.assert_allclose(pose["Transform3D:translation"][0][0], view.center, atol=1e-9)
-        np.testing.assert_allclose(mat3(pose["Transform3D:mat3x3"][0][0]), view.R.T, atol=1e-9)
+        np.testing.assert_allclose(pose["Transform3D:translation"][0][0], view.center, atol=1e-5)  # float32
+        np.testing.assert_allclose(mat3(pose["Transform3D:mat3x3"][0][0]), view.R.T, atol=1e-6)
         image = log[f"world/cameras/{view.stem}/image"]
         np.testing.assert_allclose(mat3(image["Pinhole:image_from_camera"][0][0]), view.K)
         np.testing.assert_array_equal(image_of(image), view.image())
@@ -116,7 +116,7 @@ def test_mvs_logs_every_camera_pose_in_rerun_conventions(scene_dir, tmp_path):
         np.testing.assert_allclose(depth, np.nan_to_num(read_pfm(out / "depth" / f"{view.stem}.pfm")), rtol=1e-6)
         # the exact ray-cast depth, placed in the world by Rerun's reading of the pose, is the scene's geometry
         gt = rendering.depths[i]
-        np.testing.assert_allclose(_world_of_pixels(pose, image, gt), view.backproject(gt), atol=1e-6)
+        np.testing.assert_allclose(_world_of_pixels(pose, image, gt), view.backproject(gt), atol=1e-4)
     assert not np.allclose(scene.views[1].center, 0) and not np.allclose(scene.views[1].R, np.eye(3))
     fused, _ = read_ply(out / "fused.ply")
     assert len(log["world/points"]["Points3D:positions"][0]) == len(fused)
