@@ -62,7 +62,7 @@ def match_command(
     viz: Optional[Path] = typer.Option(None, "--viz", help="Also write the figure (PNG): left image, disparity with "
                                        "a colour bar, and with --gt the error map (docs/cli.md)."),
     gt: Optional[Path] = typer.Option(None, "--gt", help="Ground-truth disparity (PFM, KITTI PNG, NPY) for the "
-                                      "--viz error map and its bad-2 rate."),
+                                      "--viz error map and its share off by > 2 px."),
     rerun: Optional[Path] = rerun_option(),
     rerun_connect: bool = rerun_connect_option(),
     rerun_url: Optional[str] = rerun_url_option(),

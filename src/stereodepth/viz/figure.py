@@ -1,5 +1,5 @@
 """The side-by-side figure of stereo papers: the left image, the disparity (or depth) map with a labelled colour
-bar, and, given ground truth, the error map with its own colour bar and the bad-pixel rate.
+bar, and, given ground truth, the error map with its own colour bar and the share of pixels off by more than the threshold or missing.
 
 Drawn with OpenCV into a uint8 RGB array (no plotting library): disparities on Turbo (Mikhailov 2019, near = red),
 absolute errors ``|d - d_gt|`` on Inferno (perceptually uniform, black = no error) clipped at ``max_error``; pixels
@@ -101,7 +101,8 @@ def error_image(disparity: np.ndarray, gt: np.ndarray, max_error: float) -> np.n
 
 
 def bad_rate(disparity: np.ndarray, gt: np.ndarray, threshold: float) -> float:
-    """Percent of GT pixels whose estimate is missing or off by more than ``threshold`` px (Middlebury's badN)."""
+    """Percent of GT pixels whose estimate is missing or off by more than ``threshold`` px (Middlebury's totbadN:
+    its badN leaves the missing ones out)."""
     d, g = np.asarray(disparity, np.float64), np.asarray(gt, np.float64)
     has_gt = np.isfinite(g)
     if not has_gt.any():
@@ -116,7 +117,8 @@ def match_figure(left: np.ndarray, disparity: np.ndarray, gt: np.ndarray | None 
     """Left image | disparity with colour bar [| error map with colour bar and bad-``threshold`` rate]; RGB.
 
     ``vmin``/``vmax`` fix the disparity colours (default: the GT's finite range, else the estimate's);
-    ``max_error`` the top of the error scale (default ``4 * threshold``). Panels are shrunk to ``panel_width``."""
+    ``max_error`` the top of the error scale (default ``4 * threshold``); the error panel's title gives
+    :func:`bad_rate`. Panels are shrunk to ``panel_width``."""
     disparity = np.asarray(disparity, np.float32)
     if disparity.ndim != 2 or np.asarray(left).shape[:2] != disparity.shape:
         raise InvalidInputError(f"left image {np.asarray(left).shape[:2]} and disparity {disparity.shape} differ")
@@ -134,7 +136,7 @@ def match_figure(left: np.ndarray, disparity: np.ndarray, gt: np.ndarray | None 
         top = float(max_error) if max_error is not None else 4.0 * threshold
         rate = bad_rate(disparity, gt, threshold)
         panels.append(_titled(thumbnail(error_image(disparity, gt, top), max_width=width),
-                              f"|error|: bad {threshold:g} px = {rate:.2f}%",
+                              f"|error|: {rate:.2f}% off by > {threshold:g} px or missing",
                               colour_bar(width, 0.0, top, "|d - gt| (px); blue: no estimate, gray: no GT",
                                          cv2.COLORMAP_INFERNO), width))
     return _row(panels)
