@@ -38,6 +38,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "complete": ("complete", "complete_command"),
     "batch": ("batch", "batch_command"),
     "video": ("video", "video_command"),
+    "fuse-tsdf": ("fuse_tsdf", "fuse_tsdf_command"),
     "view": ("view", "view_command"),
     "explore": ("view", "explore_command"),
 }
