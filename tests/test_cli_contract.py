@@ -18,6 +18,7 @@ containers) and the rows are skipped where that is writable too; as another user
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import tempfile
@@ -70,6 +71,7 @@ WORK: dict[str, tuple[str, ...]] = {
     "view": ("stereodepth.viewer.items.load_items", "stereodepth.viewer.page.view_page",
              "stereodepth.cli.view._serve"),
     "explore": ("stereodepth.viewer.explorer.explorer_page", "stereodepth.cli.view._serve"),
+    "fuse-tsdf": ("stereodepth.interop.tsdf.fuse_tsdf", "stereodepth.interop.tsdf.default_voxel"),
 }
 
 
@@ -413,6 +415,26 @@ ROWS: list[Row] = [
         "port 70000": (["{i}/gt.pfm", "--port", "70000"], ["--port"]),
         "budget 0": (["{i}/gt.pfm", "--save", "{o}/v.html", "--budget", "0"], ["--budget"]),
     }),
+    *_rows("fuse-tsdf", {
+        "missing folder": (["{i}/nope", "-o", "{o}/m.ply"], ["does not exist"]),
+        "frames is a file": (["{i}/afile", "-o", "{o}/m.ply"], ["not a folder"]),
+        "not a frames folder": (["{i}/ps", "-o", "{o}/m.ply"], ["no frames found"]),
+        "output extension": (["{i}/rgbd", "-o", "{o}/m.obj"], ["--output"]),
+        "output is a folder": (["{i}/rgbd", "-o", "{o}"], ["folder"]),
+        "output under a file": (["{i}/rgbd", "-o", "{i}/afile/m.ply"], ["is a file"]),
+        "missing parent": (["{i}/rgbd", "-o", "{o}/no/m.ply"], ["does not exist"]),
+        "read-only folder": (["{i}/rgbd", "-o", "{ro}/m.ply"], ["cannot write"]),
+        "voxel 0": (["{i}/rgbd", "-o", "{o}/m.ply", "--voxel", "0"], ["--voxel"]),
+        "trunc below the voxel": (["{i}/rgbd", "-o", "{o}/m.ply", "--voxel", "0.1", "--trunc", "0.05"],
+                                  ["--trunc"]),
+        "depth max -1": (["{i}/rgbd", "-o", "{o}/m.ply", "--depth-max", "-1"], ["--depth-max"]),
+        "min weight 0": (["{i}/rgbd", "-o", "{o}/m.ply", "--min-weight", "0"], ["--min-weight"]),
+        "depth scale 0": (["{i}/rgbd", "-o", "{o}/m.ply", "--depth-scale", "0"], ["--depth-scale"]),
+        "a frame without a pose": (["{i}/rgbd_nopose", "-o", "{o}/m.ply"], ["no pose for b"]),
+        "malformed poses": (["{i}/rgbd_badpose", "-o", "{o}/m.ply"], ["poses.txt line 1"]),
+        "video frames without a baseline": (["{i}/vframes", "-o", "{o}/m.ply"], ["--baseline"]),
+        "same folder twice": (["{i}/rgbd", "{i}/rgbd", "-o", "{o}/m.ply"], ["twice"]),
+    }),
     *_rows("explore", {
         "save extension": (["--save", "{o}/v.txt"], ["--save"]),
         "save under a file": (["--save", "{i}/afile/v.html"], ["--save"]),
@@ -515,10 +537,29 @@ def _more_inputs(i: Path, scene) -> None:
         for k in range(3):
             write_image(i / name / f"{k}.png", cv2.GaussianBlur(scene.left, (0, 0), 0.5 + k))
         (i / name / "focus.csv").write_text(listing)
+    _tsdf_inputs(i)
     for name, count in (("photos", 2), ("photos_one", 1)):
         (i / name).mkdir()
         for k in range(count):
             write_image(i / name / f"{k}.png", scene.left)
+
+
+def _tsdf_inputs(i: Path) -> None:
+    """fuse-tsdf's folders: a two-frame RGB-D folder, one with a frame short of a pose, one with a malformed
+    poses file, and video frames (which need --baseline)."""
+    pose = "0 0 0 0 0 0 1"
+    K = {"width": 8, "height": 6, "intrinsic_matrix": [10, 0, 0, 0, 10, 0, 3.5, 2.5, 1]}
+    for name, poses in (("rgbd", f"a {pose}\nb {pose}\n"), ("rgbd_nopose", f"a {pose}\n"),
+                        ("rgbd_badpose", "a 1 2 3\n")):
+        (i / name / "depth").mkdir(parents=True)
+        for stem in "ab":
+            write_image(i / name / "depth" / f"{stem}.png", np.full((6, 8), 1000, np.uint16))
+        (i / name / "intrinsic.json").write_text(json.dumps(K))
+        (i / name / "poses.txt").write_text(poses)
+    (i / "vframes" / "frames").mkdir(parents=True)
+    write_disparity(i / "vframes" / "frames" / "000000.pfm", np.full((6, 8), 4.0, np.float32))
+    (i / "vframes" / "intrinsic.json").write_text(json.dumps(K))
+    (i / "vframes" / "poses.txt").write_text(f"000000 {pose}\n")
 
 
 @pytest.fixture(scope="module")

@@ -64,7 +64,6 @@ def fuse_tsdf_command(
         raise InvalidInputError(f"--trunc ({trunc:g}) must be wider than one voxel (--voxel {voxel:g})")
     if len(set(p.resolve() for p in frames)) != len(frames):
         raise InvalidInputError("a FRAMES folder is given twice")
-    require_open3d()
     parts = [read_sequence(p, depth_scale=depth_scale, baseline=baseline) for p in frames]
     if baseline is not None and not any(p.kind == "video" for p in parts):
         raise InvalidInputError("--baseline goes with video frames (frames/*.pfm); these folders hold depth")
@@ -72,6 +71,7 @@ def fuse_tsdf_command(
     if empty:
         raise InvalidInputError(f"no depth maps in {empty[0]}")
     seq = parts[0] if len(parts) == 1 else JoinedSequences(parts)
+    require_open3d()
     if voxel is None:
         voxel = default_voxel(seq)
         if trunc is not None and trunc <= voxel:
