@@ -68,6 +68,7 @@ nav:
       - "Scale-out: batches, tiles, video": scale-out.md
       - "Looking at results: the viewer": viewer.md
       - The depth–disparity explorer: explorer.md
+      - Open3D interop and TSDF fusion: tsdf.md
   - API reference:
       - stereodepth: api/stereodepth.md
       - Matching costs: api/cost.md
@@ -86,3 +87,4 @@ nav:
       - Learned stereo: api/learned.md
       - Depth from light: api/active.md
       - Depth from focus: api/focus.md
+      - Interop and TSDF fusion: api/interop.md

@@ -183,3 +183,24 @@ def test_a_failing_write_leaves_no_mesh(planes, tmp_path, monkeypatch):
     Path(out / "m.ply").write_bytes(b"old")
     _run([folder, "-o", out / "m.ply"])
     assert (out / "m.ply").read_bytes() == b"old"  # an earlier mesh is not half-overwritten
+
+
+def test_legacy_scalable_volume_is_still_broken():
+    """Why fuse_tsdf uses Open3D's VoxelBlockGrid: the legacy ScalableTSDFVolume of Open3D 0.20 allocates its
+    blocks from float depths divided by 1000, so a wall 2 m away at 2 cm voxels integrates nothing. When this
+    fails, Open3D fixed it (docs/tsdf.md and stereodepth.interop.tsdf say otherwise)."""
+    import open3d as o3d
+
+    from stereodepth.interop.open3d import intrinsics_to_open3d, rgbd_to_open3d
+
+    K = np.array([[100.0, 0, 49.5], [0, 100.0, 39.5], [0, 0, 1]])
+    depth = (2.0 + 0.003 * np.arange(100)[None, :] + np.zeros((80, 1))).astype(np.float32)
+    integration = o3d.pipelines.integration
+    volume = integration.ScalableTSDFVolume(voxel_length=0.02, sdf_trunc=0.08,
+                                            color_type=integration.TSDFVolumeColorType.NoColor)
+    volume.integrate(rgbd_to_open3d(depth), intrinsics_to_open3d(K, (100, 80)), np.eye(4))
+    assert len(volume.extract_triangle_mesh().triangles) == 0
+    ours = fuse_tsdf([Frame("wall", K, np.eye(3), np.zeros(3), depth)], voxel=0.02)
+    assert len(ours.triangles) > 1000
+    assert abs(np.median(ours.vertices[:, 2] - (2.0 + 0.003 * (ours.vertices[:, 0] / ours.vertices[:, 2] * 100
+                                                               + 49.5)))) < 0.01
