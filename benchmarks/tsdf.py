@@ -15,7 +15,8 @@ Meshes compared:
 Score: the exact-camera triangulated feature points of the full-size scene (stereodepth.mvs.sparse, as
 benchmarks/mvs_mesh.py) and their distance to each mesh's surface (point to triangle, Open3D's
 RaycastingScene); plus the share of the features within 2 cm and 5 cm. Each mesher runs in its own subprocess:
-the time is its wall clock, the memory its peak RSS (ru_maxrss) minus the RSS after its imports.
+the time is its wall clock, the memory its peak RSS counted from the moment its libraries are imported (VmHWM reset
+then), beside its RSS at that moment.
 
 Usage: PYTHONPATH=src python benchmarks/tsdf.py --mvs fountain025 [--voxels 0.01,0.02]
 """
@@ -24,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import subprocess
 import sys
 import tempfile
@@ -37,8 +37,20 @@ DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 FOUNTAIN = DATA / "mvs" / "strecha_fountain_P11"
 
 
-def _rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+def _status_mb(field: str) -> float:
+    """A memory figure of /proc/self/status (Linux), in MB."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def _reset_peak() -> None:
+    """Start the peak RSS (VmHWM) again from the current RSS, so that the imports' own peak does not count."""
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+    except OSError:
+        pass
 
 
 def worker(method: str, mvs: Path, out: Path, voxel: float | None) -> dict:
@@ -49,7 +61,8 @@ def worker(method: str, mvs: Path, out: Path, voxel: float | None) -> dict:
     from stereodepth.interop.tsdf import default_voxel, fuse_tsdf, write_mesh
     from stereodepth.mvs.mesh import poisson_mesh
 
-    base = _rss_mb()
+    base = _status_mb("VmRSS")
+    _reset_peak()
     t0 = time.perf_counter()
     info = {}
     if method == "tsdf":
@@ -66,7 +79,7 @@ def worker(method: str, mvs: Path, out: Path, voxel: float | None) -> dict:
             dens = np.asarray(dens)
             mesh.remove_vertices_by_mask(dens < np.quantile(dens, 0.1))
         o3d.io.write_triangle_mesh(str(out), mesh)
-    info.update(seconds=time.perf_counter() - t0, peak_mb=_rss_mb() - base)
+    info.update(seconds=time.perf_counter() - t0, peak_mb=_status_mb("VmHWM"), base_mb=base)
     return info
 
 
@@ -101,7 +114,7 @@ def main() -> None:
     runs = [("tsdf", 0.0)] + [("tsdf", float(v)) for v in args.voxels.split(",") if v] + \
         [("poisson-colmap", 0.0), ("poisson-open3d", 0.0), ("poisson-open3d-trim", 0.0)]
     print("| mesh | voxel (m) | vertices | triangles | median (mm) | 90 % (mm) | within 2 cm | within 5 cm | "
-          "s | peak MB |")
+          "s | peak RSS MB (after imports) |")
     print("|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|")
     with tempfile.TemporaryDirectory() as tmp:
         for k, (method, vox) in enumerate(runs):
@@ -113,7 +126,7 @@ def main() -> None:
             voxel = f"{info['voxel']:.4f}" if "voxel" in info else "-"
             print(f"| {method} | {voxel} | {s['vertices']} | {s['triangles']} | {s['median_mm']:.1f} | "
                   f"{s['p90_mm']:.1f} | {s['within2']:.1%} | {s['within5']:.1%} | {info['seconds']:.1f} | "
-                  f"{info['peak_mb']:.0f} |", flush=True)
+                  f"{info['peak_mb']:.0f} ({info['base_mb']:.0f}) |", flush=True)
 
 
 if __name__ == "__main__":

@@ -125,9 +125,11 @@ def test_rgbd_depth_scale_is_applied(planes, tmp_path):
     assert _run([folder, "-o", tmp_path / "m.ply", "--depth-scale", "5000"]).exit_code == 0
     v, _ = read_ply_mesh(tmp_path / "m.ply")
     assert _median_distance(objects, v, default_voxel(read_sequence(folder, depth_scale=5000.0))) <= 0.5
-    assert _run([folder, "-o", tmp_path / "wrong.ply", "--voxel", "0.04"]).exit_code == 0  # read as mm: 5x deeper
-    w, _ = read_ply_mesh(tmp_path / "wrong.ply")
-    assert np.median(tsdf_scenes.distance_to_objects(objects, w)) > 0.5
+    exact = r.depths[0][np.isfinite(r.depths[0])]
+    right = read_sequence(folder, depth_scale=5000.0).frame(0).depth
+    np.testing.assert_allclose(right[np.isfinite(right)], exact, atol=1e-4)  # counts / 5000
+    wrong = read_sequence(folder).frame(0).depth  # read as millimetres: 5 times deeper
+    np.testing.assert_allclose(wrong[np.isfinite(wrong)], 5 * exact, atol=1e-3)
 
 
 def _one_line(res):
