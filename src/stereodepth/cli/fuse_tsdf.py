@@ -18,7 +18,7 @@ def _positive(value: Optional[float], option: str) -> None:
 
 @guarded
 def fuse_tsdf_command(
-    frames: List[Path] = typer.Argument(..., metavar="FRAMES...", help="Folders of depth maps with their cameras: "
+    frames: List[Path] = typer.Argument(..., metavar="FRAMES", help="Folders of depth maps with their cameras: "
                                         "an `mvs` output (depth/*.pfm, cameras/), an RGB-D folder (depth/*.png, "
                                         "color/, intrinsic.json, poses.txt) or stereo video frames (frames/*.pfm "
                                         "disparities, intrinsic.json, poses.txt; needs --baseline). Several "
