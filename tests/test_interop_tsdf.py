@@ -119,6 +119,25 @@ def test_fuse_tsdf_command_on_each_layout(planes, tmp_path, layout):
     assert "5 frames fused" in res.output
 
 
+def test_mvs_output_takes_its_photos_for_colours(planes, tmp_path):
+    import cv2
+    import open3d as o3d
+
+    from stereodepth.io import write_image
+
+    objects, r = planes
+    folder = tsdf_scenes.write_mvs_folder(r, tmp_path / "in")
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for name, img in zip(r.names, r.images):  # at twice the maps' size, as photos beside an `mvs --scale 0.5` run
+        write_image(photos / name, cv2.resize(img, (2 * img.shape[1], 2 * img.shape[0])))
+    res = _run([folder, "-o", tmp_path / "m.ply", "--images", photos])
+    assert res.exit_code == 0, res.output
+    mesh = o3d.io.read_triangle_mesh(str(tmp_path / "m.ply"))
+    assert mesh.has_vertex_colors() and np.asarray(mesh.vertex_colors).std() > 0.05
+    assert "--images" in _one_line(_run([folder, "-o", tmp_path / "n.ply", "--images", tmp_path / "nope"]))
+
+
 def test_rgbd_depth_scale_is_applied(planes, tmp_path):
     objects, r = planes
     folder = tsdf_scenes.write_rgbd_folder(r, tmp_path / "in", depth_scale=5000.0)  # TUM's scale

@@ -36,6 +36,8 @@ def fuse_tsdf_command(
                                       "(1000: millimetres for a scene in metres)."),
     baseline: Optional[float] = typer.Option(None, "--baseline", help="Video frames: the stereo baseline in scene "
                                              "units (depth = focal x baseline / disparity)."),
+    images: Optional[Path] = typer.Option(None, "--images", help="An mvs output's photos, for vertex colours "
+                                          "(default FRAMES/images when it exists)."),
     no_color: bool = typer.Option(False, "--no-color", help="Do not integrate colours."),
 ) -> None:
     """Fuse a sequence of depth maps with known poses into one surface: TSDF volume integration (Curless & Levoy
@@ -43,7 +45,7 @@ def fuse_tsdf_command(
 
     Examples:
 
-      stereodepth fuse-tsdf fountain_mvs -o fountain_tsdf.ply
+      stereodepth fuse-tsdf fountain_mvs -o fountain_tsdf.ply --images ../shared/data/mvs/strecha_fountain_P11/images
 
       stereodepth fuse-tsdf rgbd_sequence -o room.ply --voxel 0.01 --depth-max 3
 
@@ -64,9 +66,11 @@ def fuse_tsdf_command(
         raise InvalidInputError(f"--trunc ({trunc:g}) must be wider than one voxel (--voxel {voxel:g})")
     if len(set(p.resolve() for p in frames)) != len(frames):
         raise InvalidInputError("a FRAMES folder is given twice")
-    parts = [read_sequence(p, depth_scale=depth_scale, baseline=baseline) for p in frames]
+    parts = [read_sequence(p, depth_scale=depth_scale, baseline=baseline, images=images) for p in frames]
     if baseline is not None and not any(p.kind == "video" for p in parts):
         raise InvalidInputError("--baseline goes with video frames (frames/*.pfm); these folders hold depth")
+    if images is not None and not any(p.kind == "mvs" for p in parts):
+        raise InvalidInputError("--images goes with an mvs output (RGB-D folders have their own color/)")
     empty = [str(p.folder) for p in parts if len(p) == 0]
     if empty:
         raise InvalidInputError(f"no depth maps in {empty[0]}")

@@ -95,6 +95,11 @@ class DepthSequence:
                 color = (color >> 8).astype(np.uint8)
             if color.ndim == 2:
                 color = np.repeat(color[..., None], 3, axis=2)
+            if self.kind == "mvs" and color.shape[:2] != (h, w):  # the photo at full size, the map at --scale
+                import cv2
+
+                if abs(color.shape[1] / color.shape[0] - w / h) < 0.02:
+                    color = cv2.resize(color, (w, h), interpolation=cv2.INTER_AREA)
             if color.shape[:2] != (h, w) or color.dtype != np.uint8:
                 raise FileFormatError(f"{cpath} is {color.shape[1]}x{color.shape[0]} {color.dtype}; the depth map "
                                       f"is {w}x{h} (colour images must match it, 8 or 16 bit)")
@@ -226,8 +231,8 @@ def detect_kind(folder) -> str:
                             "frames/*.pfm)")
 
 
-def _mvs_cameras(folder: Path) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, tuple[int, int]]]:
-    """stem -> (K, R, t, size) of an MVS output's ``cameras/`` folder."""
+def _mvs_cameras(folder: Path) -> dict[str, tuple]:
+    """stem -> ((K, R, t, size), image name) of an MVS output's ``cameras/`` folder."""
     from ..geometry.camera import Camera
     from ..mvs.strecha import read_strecha_camera
 
@@ -235,7 +240,8 @@ def _mvs_cameras(folder: Path) -> dict[str, tuple[np.ndarray, np.ndarray, np.nda
     out = {}
     for path in sorted(cams.glob("*.camera")):
         camera, R, t = read_strecha_camera(path)
-        out[Path(path.name[:-len(".camera")]).stem] = (camera.K, R, t, camera.size)
+        name = path.name[:-len(".camera")]
+        out[Path(name).stem] = ((camera.K, R, t, camera.size), name)
     if out:
         return out
     if (cams / "scene.json").is_file():
@@ -243,8 +249,8 @@ def _mvs_cameras(folder: Path) -> dict[str, tuple[np.ndarray, np.ndarray, np.nda
             doc = json.loads((cams / "scene.json").read_text())
             for v in doc["views"]:
                 camera = Camera(np.array(v["K"], float), v.get("dist"), tuple(v["size"]))
-                out[Path(v["name"]).stem] = (camera.K, np.array(v["R"], float), np.array(v["t"], float),
-                                             camera.size)
+                out[Path(v["name"]).stem] = ((camera.K, np.array(v["R"], float), np.array(v["t"], float),
+                                              camera.size), v["name"])
         except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
             raise FileFormatError(f"{cams / 'scene.json'}: cannot read the cameras: {exc}") from None
         return out
@@ -256,15 +262,18 @@ def _mvs_cameras(folder: Path) -> dict[str, tuple[np.ndarray, np.ndarray, np.nda
             from ..mvs.colmap import quaternion_to_rotation
 
             camera = cameras[cam_id][0]
-            out[Path(name).stem] = (camera.K, quaternion_to_rotation(q), np.asarray(t, float), camera.size)
+            out[Path(name).stem] = ((camera.K, quaternion_to_rotation(q), np.asarray(t, float), camera.size), name)
         return out
     raise InvalidInputError(f"{cams}: no cameras found (scene.json, cameras.txt or *.camera)")
 
 
-def read_sequence(folder, *, depth_scale: float = 1000.0, baseline: float | None = None) -> DepthSequence:
+def read_sequence(folder, *, depth_scale: float = 1000.0, baseline: float | None = None,
+                  images=None) -> DepthSequence:
     """List and check the frames of ``folder`` (any layout of the module docstring) without loading them: every
     depth file needs a camera and a pose. ``depth_scale``: counts per scene unit of RGB-D depth PNGs (default
-    1000); ``baseline``: the stereo baseline in scene units (video frames only, required there)."""
+    1000); ``baseline``: the stereo baseline in scene units (video frames only, required there); ``images``: the
+    folder of an MVS output's photos, for colours (default ``folder/images`` when it exists; they are resized to
+    the depth maps' size)."""
     folder = Path(folder)
     kind = detect_kind(folder)
     if not np.isfinite(depth_scale) or depth_scale <= 0:
@@ -278,7 +287,12 @@ def read_sequence(folder, *, depth_scale: float = 1000.0, baseline: float | None
         missing = [n for n in names if n not in cams]
         if missing:
             raise InvalidInputError(f"{folder}: depth maps without a camera in cameras/: {', '.join(missing[:5])}")
-        cameras = [cams[n] for n in names]
+        cameras = [cams[n][0] for n in names]
+        pictures = Path(images) if images is not None else folder / "images"
+        if images is not None and not pictures.is_dir():
+            raise InvalidInputError(f"--images {pictures} is not a folder")
+        if pictures.is_dir():
+            color_paths = [pictures / cams[n][1] if (pictures / cams[n][1]).is_file() else None for n in names]
     else:
         if kind == "video" and (baseline is None or not np.isfinite(baseline) or baseline <= 0):
             raise InvalidInputError(f"{folder} holds video disparities: give the stereo baseline (--baseline, in "
