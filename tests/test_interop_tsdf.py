@@ -119,6 +119,18 @@ def test_fuse_tsdf_command_on_each_layout(planes, tmp_path, layout):
     assert "5 frames fused" in res.output
 
 
+@pytest.mark.parametrize("fmt", ["json", "colmap", "strecha"])
+def test_mvs_cameras_in_every_format_mvs_writes(planes, tmp_path, fmt):
+    objects, r = planes
+    seq = read_sequence(tsdf_scenes.write_mvs_folder(r, tmp_path / "in", fmt))
+    assert seq.names == [f"view{k:02d}" for k in range(5)]
+    for (K, R, t, size), R0, t0 in zip(seq.cameras, r.Rs, r.ts):
+        np.testing.assert_allclose(K, r.K, atol=1e-6)
+        np.testing.assert_allclose(R, R0, atol=1e-6)
+        np.testing.assert_allclose(t, t0, atol=1e-6)
+        assert size == r.size
+
+
 def test_mvs_output_takes_its_photos_for_colours(planes, tmp_path):
     import cv2
     import open3d as o3d

@@ -60,8 +60,8 @@ def write_rgbd_folder(r, folder: Path, depth_scale: float = 1000.0) -> Path:
     return folder
 
 
-def write_mvs_folder(r, folder: Path) -> Path:
-    """depth/*.pfm (NaN = none) and cameras/scene.json, as `stereodepth mvs` writes them."""
+def write_mvs_folder(r, folder: Path, fmt: str = "json") -> Path:
+    """depth/*.pfm (NaN = none) and cameras/ in ``fmt`` (json, colmap, strecha), as `stereodepth mvs` writes them."""
     from stereodepth.io.pfm import write_pfm
     from stereodepth.mvs.formats import write_cameras
 
@@ -69,7 +69,7 @@ def write_mvs_folder(r, folder: Path) -> Path:
     for name, d in zip(r.names, r.depths):
         write_pfm(folder / "depth" / f"{Path(name).stem}.pfm", np.where(np.isfinite(d), d, np.nan).astype(np.float32),
                   invalid=np.nan)
-    write_cameras(syn.as_scene(r), folder / "cameras", "json")
+    write_cameras(syn.as_scene(r), folder / "cameras", fmt)
     return folder
 
 
