@@ -69,6 +69,7 @@ nav:
       - "Looking at results: the viewer": viewer.md
       - "Logging to Rerun": rerun.md
       - The depth–disparity explorer: explorer.md
+      - Open3D interop and TSDF fusion: tsdf.md
   - API reference:
       - stereodepth: api/stereodepth.md
       - Matching costs: api/cost.md
@@ -87,3 +88,4 @@ nav:
       - Learned stereo: api/learned.md
       - Depth from light: api/active.md
       - Depth from focus: api/focus.md
+      - Interop and TSDF fusion: api/interop.md

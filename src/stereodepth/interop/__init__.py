@@ -6,7 +6,8 @@
 - :mod:`stereodepth.interop.frames`: depth sequences with known poses (an MVS output folder, an RGB-D folder, a
   stereo video's frames) and the TUM trajectory format of their poses.
 - :mod:`stereodepth.interop.tsdf`: TSDF volume integration of such a sequence into one mesh (Curless & Levoy
-  1996), through Open3D's ``ScalableTSDFVolume``.
+  1996), through Open3D's ``VoxelBlockGrid`` (its legacy ``ScalableTSDFVolume`` misplaces
+  blocks for float depths in 0.20).
 
 Nothing is imported here at load time: ``stereodepth.interop.to_open3d`` and ``from_open3d`` are looked up on
 first use, so importing the package never needs an extra.
