@@ -95,3 +95,49 @@ def test_matches_a_brute_force_guided_filter(colour):
         np.testing.assert_allclose(out[:, d:, d], ref[:, d:], atol=2e-3)
         assert (out[:, :d, d] == 100.0).all()
     assert np.abs(out[:, 2:, 0] - data[:, 2:, 0]).max() > 1.0  # it does filter
+
+
+def test_slices_reproduce_slices_affine_in_the_guide_without_clipping():
+    # every slice of a plain stack, each a different affine function of a gray guide: q = p, even where p leaves the
+    # range of the other slices (the cost-volume filter would clip; guided_filter_slices does not)
+    from stereodepth.aggregate.guided_filter import guided_filter_slices
+
+    guide = scenes.texture(30, 40).astype(np.float32)
+    p = np.stack([0.5 * guide - 7.0, -2.0 * guide + 900.0, np.full_like(guide, 3.0)], axis=2)
+    out = guided_filter_slices(p, guide, radius=3, eps=1e-4)
+    assert out.dtype == np.float32 and out.shape == p.shape
+    assert np.allclose(out, p, atol=0.05)
+    assert np.array_equal(p[:, :, 2], np.full_like(guide, 3.0))  # input untouched
+
+
+def test_slices_are_the_cost_volume_filter_but_for_the_clipping():
+    # the same engine: each slice, as a one-disparity volume (every entry valid), gives bit for bit the stack's
+    # output clipped into that slice's range
+    from stereodepth.aggregate.guided_filter import guided_filter_slices
+
+    rng = np.random.default_rng(2)
+    guide = rng.uniform(0, 2, (20, 24)).astype(np.float32)
+    guide[:, 12:] += 200  # a guide edge two pixels right of the slices' steps: the affine fit overshoots there
+    p = np.zeros((20, 24, 3), np.float32)
+    for s, step in enumerate((10, 9, 11)):
+        p[:, step:, s] = 10.0
+    out = guided_filter_slices(p, guide, radius=2, eps=6.5)
+    for s in range(3):
+        one = guided_filter(CostVolume(np.ascontiguousarray(p[:, :, s:s + 1]), 0, 99.0), guide, radius=2, eps=6.5)
+        assert np.array_equal(one.data[:, :, 0], np.clip(out[:, :, s], p[:, :, s].min(), p[:, :, s].max()))
+    assert (out < p.min()).any() or (out > p.max()).any()  # the unclipped filter overshoots somewhere
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"slices": np.zeros((4, 4)), "guide": np.zeros((4, 4))}, "(H, W, S)"),
+    ({"slices": np.zeros((4, 4, 2)), "guide": np.zeros((5, 4))}, "guide must be"),
+    ({"slices": np.zeros((4, 4, 2)), "guide": np.full((4, 4), np.nan)}, "NaN"),
+    ({"slices": np.zeros((4, 4, 2)), "guide": np.zeros((4, 4)), "radius": 0}, "radius"),
+    ({"slices": np.zeros((4, 4, 2)), "guide": np.zeros((4, 4)), "eps": -1.0}, "eps"),
+])
+def test_slices_bad_input(kwargs, message):
+    from stereodepth.aggregate.guided_filter import guided_filter_slices
+
+    kwargs = {"radius": 1, "eps": 1.0, **kwargs}
+    with pytest.raises(InvalidInputError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        guided_filter_slices(kwargs.pop("slices"), kwargs.pop("guide"), **kwargs)

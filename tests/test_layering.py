@@ -35,7 +35,9 @@ FLOORS: dict[str, int] = {
     "refine": 6, "metrics": 6,
     "pipeline": 7, "tiling": 7, "": 7,  # "" is stereodepth/__init__.py, the public face over the pipeline
     "mvs": 8, "learned": 8, "mono": 8, "active": 8, "batch": 8, "synthesis": 8, "completion": 8, "focus": 8,
-    "sfm": 8, "interop": 8, "viewer": 8, "model_cache": 1,
+    "sfm": 8, "viewer": 8, "tsdf": 8, "model_cache": 1,
+    # conversions to other toolkits (Open3D, Rerun) take any room's results: above the rooms, below the CLI
+    "interop": 9,
     "bench": 9,
     # a module below its package's floor: scale-and-shift fits of a relative map to metric points (array math, no
     # network), which the fusion step on refine's floor uses
@@ -153,6 +155,20 @@ def circles(graph: dict[str, set[str]]) -> list[list[str]]:
         if v not in index:
             visit(v)
     return found
+
+
+#: The order issue 28 asks for, lowest first; rooms on one line share a floor.
+ISSUE_ORDER = [["io"], ["images"], ["cost"], ["aggregate", "optimize"], ["refine"], ["pipeline"],
+               ["mvs", "learned", "mono", "active", "batch", "completion", "focus", "sfm", "viewer", "tsdf"],
+               ["bench"], ["cli"]]
+
+
+def test_floors_follow_the_issue_order():
+    for lower, upper in zip(ISSUE_ORDER, ISSUE_ORDER[1:]):
+        assert len({FLOORS[r] for r in lower}) == 1, f"{lower} should share one floor"
+        assert FLOORS[lower[0]] < FLOORS[upper[0]], f"{lower} must sit below {upper}"
+    rooms = max(FLOORS[r] for r in ISSUE_ORDER[6])
+    assert rooms < FLOORS["interop"] < FLOORS["cli"], "interop sits above the rooms it converts, below the CLI"
 
 
 def test_every_module_has_a_floor():

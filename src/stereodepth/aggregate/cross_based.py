@@ -53,6 +53,9 @@ def cross_arms(image, tau, max_arm):
     return arms
 
 
+# The horizontal and vertical passes are mirror images (prefix sums along x or y, arms 0/1 or 2/3). They stay two
+# kernels: the disparity shift x - d runs along x in both, so one kernel over "lines" would need the line and the
+# position swapped through a flag inside the innermost loops, and each pass parallelises over its own lines.
 @njit(cache=True, parallel=True)
 def _pass_horizontal(cost, count, arms_l, arms_r, d_min, out_sum, out_count):
     # sums along each pixel's horizontal arm (combined with its partner's), for every disparity

@@ -14,6 +14,9 @@ eps = 0.0001 on [0, 1] intensities give the defaults radius = 9, eps = 0.0001 * 
 The filter's kernel has negative lobes, so "no match" entries are not skipped as in a weighted mean: before filtering
 they are set to the volume's largest real cost (a bad match, not a huge one), the output is clipped into the range
 of the real input costs, and ``invalid_cost`` is written back where it was.
+
+:func:`guided_filter_slices` is the same filter over any (H, W, S) stack of slices (no "no match" entries, no
+clipping); depth from focus smooths its focus volume with it.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from numba import njit, prange
 
 from ..cost.volume import CostVolume, check_budget
 from ..filters import box_mean
+from ..errors import InvalidInputError
 from ..images import as_channels
 from .valid_support import check_guide, check_positive, check_volume, restore_invalid, valid_mask
 
@@ -145,8 +149,15 @@ def guided_filter(volume: CostVolume, left: np.ndarray, right: np.ndarray | None
     valid = valid_mask(volume)
     real = volume.data[:, valid]
     lo, hi = (float(real.min()), float(real.max())) if real.size else (0.0, 0.0)
+    return restore_invalid(_filter(volume.data, guide, radius, eps, valid, lo, hi), volume)
+
+
+def _filter(data, guide, radius, eps, valid, lo, hi):
+    # every slice of data (H, W, S) filtered, 16 at a time; entries with valid[x, s] False read as ``hi``, the output
+    # clipped into [lo, hi]
+    h, w, n = data.shape
+    nch = guide.shape[2]
     mean_i, inv = _inverse_covariance(guide, radius, eps)
-    data = volume.data
     out = np.empty((h, w, n), np.float32)
     for s in range(0, n, CHUNK):
         e = min(n, s + CHUNK)
@@ -157,4 +168,47 @@ def guided_filter(volume: CostVolume, left: np.ndarray, right: np.ndarray | None
         means = _box(stacked, radius)
         _coefficients(means, mean_i, inv, k, stacked)
         _output(_box(stacked, radius), guide, np.float32(lo), np.float32(hi), k, out, s)
-    return restore_invalid(out, volume)
+    return out
+
+
+def guided_filter_slices(slices: np.ndarray, guide: np.ndarray, *, radius: int, eps: float) -> np.ndarray:
+    """He, Sun & Tang's guided filter of every slice of an (H, W, S) stack: q = mean(a) . I + mean(b) as in the
+    module docstring, with no entry left out and no clipping.
+
+    Parameters:
+        slices: (H, W, S) values to filter (a focus volume, say); not modified.
+        guide: (H, W) gray or (H, W, C) colour guide I, on the 8-bit scale, finite.
+        radius: r, the (2 r + 1)^2 window of the local affine model, px, >= 1.
+        eps: regulariser of the guide covariance, squared 8-bit levels, > 0.
+
+    Returns:
+        float32 (H, W, S).
+
+    Raises:
+        InvalidInputError: a guide of another size than the slices, or radius / eps out of range.
+
+    References:
+        K. He, J. Sun and X. Tang, "Guided image filtering", IEEE TPAMI 35(6), 2013, doi:10.1109/TPAMI.2012.213.
+
+    Example:
+        >>> import numpy as np
+        >>> guide = np.zeros((12, 12), np.float32); guide[:, 6:] = 200
+        >>> p = np.random.default_rng(0).random((12, 12, 2)).astype(np.float32)
+        >>> q = guided_filter_slices(p, guide, radius=2, eps=1.0)
+        >>> bool(q[:, 1:5, 0].std() < p[:, 1:5, 0].std() / 2)
+        True
+    """
+    slices = np.asarray(slices)
+    if slices.ndim != 3:
+        raise InvalidInputError(f"slices must be an (H, W, S) array, got shape {slices.shape}")
+    guide = np.asarray(guide)
+    if guide.shape[:2] != slices.shape[:2] or guide.ndim not in (2, 3):
+        raise InvalidInputError(f"the guide must be (H, W) or (H, W, C) with the slices' H, W = {slices.shape[:2]}, "
+                                f"got shape {guide.shape}")
+    if not np.isfinite(guide).all():
+        raise InvalidInputError("the guide contains NaN or infinite values")
+    guide = as_channels(np.ascontiguousarray(guide, dtype=np.float32))
+    radius = check_positive("radius", radius, integer=True)
+    eps = check_positive("eps", eps)
+    valid = np.ones(slices.shape[1:], np.bool_)
+    return _filter(slices, guide, radius, eps, valid, -np.inf, np.inf)

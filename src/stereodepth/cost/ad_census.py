@@ -26,7 +26,8 @@ INVALID_COST = 2.0
 
 @njit(cache=True, parallel=True)
 def _combine(hamming, cl, cr, d_min, lambda_census, lambda_ad):
-    # the cells in view; fill_out_of_view writes the others
+    # the cells in view; fill_out_of_view writes the others (why the loop is
+    # not shared: cost/out_of_view.py)
     h, w, n_disp = hamming.shape
     nch = cl.shape[2]
     out = np.empty((h, w, n_disp), np.float32)

@@ -22,7 +22,8 @@ from .volume import CostVolume, check_budget
 
 @njit(cache=True, parallel=True)
 def _feature_ad(fl, fr, d_min, n_disp, truncation):
-    # the cells in view; fill_out_of_view writes the others
+    # the cells in view; fill_out_of_view writes the others (why the loop is
+    # not shared: cost/out_of_view.py)
     h, w, k = fl.shape
     out = np.empty((h, w, n_disp), np.float32)
     for y in prange(h):

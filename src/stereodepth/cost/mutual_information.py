@@ -83,7 +83,8 @@ def mi_table(left_bins: np.ndarray, right_bins: np.ndarray, disparity: np.ndarra
 
 @njit(cache=True, parallel=True)
 def _table_volume(ql, qr, tables, d_min, n_disp):
-    # the cells in view; fill_out_of_view writes the others
+    # the cells in view; fill_out_of_view writes the others (why the loop is
+    # not shared: cost/out_of_view.py)
     h, w, nch = ql.shape
     out = np.empty((h, w, n_disp), np.float32)
     for y in prange(h):

@@ -31,6 +31,11 @@ from ..errors import InvalidInputError
 from .volume import CostVolume
 
 
+# Every cost kernel walks the cells in view with this loop (pixelwise._pixelwise, feature_difference._feature_ad,
+# mutual_information._table_volume, ad_census._combine, ...). The loop stays written out in each: one shared loop
+# would take the cell cost as a function argument or a closure, and Numba caches neither (it would recompile in
+# every process; checked with Numba 0.68), while one kernel with a ``kind`` switch would join kernels whose inputs
+# differ (float features, quantised intensities with tables, census distances).
 @njit(cache=True, inline="always")
 def in_view(x, width, d_min, n_disp):
     """Slices ``i_lo .. i_hi - 1`` of left column ``x`` whose match ``x - d_min - i`` lies in [0, width), i.e.

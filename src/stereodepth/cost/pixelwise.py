@@ -83,7 +83,6 @@ def absolute_difference(left: np.ndarray, right: np.ndarray, max_disparity: int,
         left, right: the rectified pair, same shape, gray or colour, on the 8-bit scale (see
             :mod:`stereodepth.images`); left is the reference.
         max_disparity, min_disparity: the inclusive integer disparity range searched, px; ``min_disparity`` default 0.
-
         memory_budget: bytes the volume and its working copies may take (default 4 GiB); checked before allocating.
 
     Returns:
@@ -104,23 +103,10 @@ def squared_difference(left: np.ndarray, right: np.ndarray, max_disparity: int, 
                        *, memory_budget: int | None = None) -> CostVolume:
     """SD(x, y, d) = sum_c (L_c(x, y) - R_c(x - d, y))^2, float32.
 
-    Parameters:
-        left, right: the rectified pair, same shape, gray or colour, on the 8-bit scale (see
-            :mod:`stereodepth.images`); left is the reference.
-        max_disparity, min_disparity: the inclusive integer disparity range searched, px; ``min_disparity`` default 0.
-
-        memory_budget: bytes the volume and its working copies may take (default 4 GiB); checked before allocating.
+    Parameters, Raises, References: as :func:`absolute_difference`.
 
     Returns:
         float32 :class:`~stereodepth.cost.CostVolume` (H, W, D), in squared 8-bit levels.
-
-    Raises:
-        InvalidInputError: a bad pair, disparity range or parameter value.
-        MemoryBudgetError: the volume would exceed ``memory_budget``.
-
-    References:
-        D. Scharstein and R. Szeliski, "A taxonomy and evaluation of dense two-frame stereo correspondence
-        algorithms", IJCV 47, 2002, doi:10.1023/A:1014573219977.
     """
     return _volume(left, right, max_disparity, min_disparity, _SD, 0.0, 255.0**2, memory_budget)
 
@@ -130,22 +116,10 @@ def truncated_absolute_difference(left: np.ndarray, right: np.ndarray, max_dispa
     """TAD(x, y, d) = sum_c min(|L_c(x, y) - R_c(x - d, y)|, T) with T = ``truncation`` gray levels.
 
     Parameters:
-        left, right: the rectified pair, same shape, gray or colour, on the 8-bit scale (see
-            :mod:`stereodepth.images`); left is the reference.
-        max_disparity, min_disparity: the inclusive integer disparity range searched, px; ``min_disparity`` default 0.
         truncation: T, the cap on each channel's absolute difference, in 8-bit intensity levels, > 0. Default 20.
-        memory_budget: bytes the volume and its working copies may take (default 4 GiB); checked before allocating.
+        left, right, max_disparity, min_disparity, memory_budget: as in :func:`absolute_difference`.
 
-    Returns:
-        float32 :class:`~stereodepth.cost.CostVolume` (H, W, D), in 8-bit intensity levels.
-
-    Raises:
-        InvalidInputError: a bad pair, disparity range or parameter value.
-        MemoryBudgetError: the volume would exceed ``memory_budget``.
-
-    References:
-        D. Scharstein and R. Szeliski, "A taxonomy and evaluation of dense two-frame stereo correspondence
-        algorithms", IJCV 47, 2002, doi:10.1023/A:1014573219977.
+    Returns, Raises, References: as :func:`absolute_difference`.
     """
     if not truncation > 0:
         raise InvalidInputError(f"truncation must be > 0, got {truncation}")
@@ -156,19 +130,7 @@ def birchfield_tomasi(left: np.ndarray, right: np.ndarray, max_disparity: int, m
                       *, memory_budget: int | None = None) -> CostVolume:
     """Symmetric Birchfield-Tomasi dissimilarity, summed over channels, float32.
 
-    Parameters:
-        left, right: the rectified pair, same shape, gray or colour, on the 8-bit scale (see
-            :mod:`stereodepth.images`); left is the reference.
-        max_disparity, min_disparity: the inclusive integer disparity range searched, px; ``min_disparity`` default 0.
-
-        memory_budget: bytes the volume and its working copies may take (default 4 GiB); checked before allocating.
-
-    Returns:
-        float32 :class:`~stereodepth.cost.CostVolume` (H, W, D), in 8-bit intensity levels.
-
-    Raises:
-        InvalidInputError: a bad pair, disparity range or parameter value.
-        MemoryBudgetError: the volume would exceed ``memory_budget``.
+    Parameters, Returns, Raises: as :func:`absolute_difference`.
 
     References:
         S. Birchfield and C. Tomasi, "A pixel dissimilarity measure that is insensitive to image sampling",

@@ -45,13 +45,7 @@ def sum_of_absolute_differences(left: np.ndarray, right: np.ndarray, max_dispari
         float32 :class:`~stereodepth.cost.CostVolume` (H, W, D): sums of absolute differences over the window
         clipped to the image.
 
-    Raises:
-        InvalidInputError: a bad pair, disparity range or parameter value.
-        MemoryBudgetError: the volume would exceed ``memory_budget``.
-
-    References:
-        D. Scharstein and R. Szeliski, "A taxonomy and evaluation of dense two-frame stereo correspondence
-        algorithms", IJCV 47, 2002, doi:10.1023/A:1014573219977.
+    Raises, References: as :func:`stereodepth.cost.pixelwise.absolute_difference`.
     """
     check_window(window)
     volume = absolute_difference(left, right, max_disparity, min_disparity, memory_budget=memory_budget)
@@ -62,24 +56,11 @@ def sum_of_squared_differences(left: np.ndarray, right: np.ndarray, max_disparit
                                *, window: tuple[int, int] = (5, 5), memory_budget: int | None = None) -> CostVolume:
     """SSD over a (width, height) window, float32.
 
-    Parameters:
-        left, right: the rectified pair, same shape, gray or colour, on the 8-bit scale (see
-            :mod:`stereodepth.images`); left is the reference.
-        max_disparity, min_disparity: the inclusive integer disparity range searched, px; ``min_disparity`` default 0.
-        window: (width, height) of the summing window, odd sides, px. Default (5, 5).
-        memory_budget: bytes the volume and its working copies may take (default 4 GiB); checked before allocating.
+    Parameters, Raises, References: as :func:`sum_of_absolute_differences`.
 
     Returns:
         float32 :class:`~stereodepth.cost.CostVolume` (H, W, D): sums of squared differences over the window
         clipped to the image.
-
-    Raises:
-        InvalidInputError: a bad pair, disparity range or parameter value.
-        MemoryBudgetError: the volume would exceed ``memory_budget``.
-
-    References:
-        D. Scharstein and R. Szeliski, "A taxonomy and evaluation of dense two-frame stereo correspondence
-        algorithms", IJCV 47, 2002, doi:10.1023/A:1014573219977.
     """
     check_window(window)
     volume = squared_difference(left, right, max_disparity, min_disparity, memory_budget=memory_budget)

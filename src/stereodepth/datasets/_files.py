@@ -1,13 +1,35 @@
-"""File helpers shared by the dataset loaders: required files, 8-bit masks, integer-scaled disparity images."""
+"""File helpers shared by the dataset loaders: scene folders, required files, 8-bit masks, integer-scaled disparity
+images."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+from typing import Callable, Iterator
 
 import numpy as np
 
 from ..errors import FileFormatError
 from ..io.images import read_image
+
+
+def scene_folders(root: str | os.PathLike, is_scene: Callable[[Path], bool], *, casefold: bool = False) -> list[Path]:
+    """Every folder under ``root`` (included) that ``is_scene``, sorted by (name, path), the name case-folded if asked.
+
+    Raises FileFormatError when ``root`` is not a folder."""
+    root = Path(root)
+    if not root.is_dir():
+        raise FileFormatError(f"dataset root {root} does not exist or is not a folder")
+    found = [Path(d) for d, _, _ in os.walk(root) if is_scene(Path(d))]
+    return sorted(found, key=lambda p: (p.name.lower() if casefold else p.name, str(p)))
+
+
+def load_each(folders: list[Path], load: Callable, none_found: str) -> Iterator:
+    """``load`` of every folder in turn; FileFormatError(``none_found``) when there is none."""
+    if not folders:
+        raise FileFormatError(none_found)
+    for folder in folders:
+        yield load(folder)
 
 
 def require(folder: Path, names: tuple[str, ...], what: str) -> Path:

@@ -19,7 +19,7 @@ from ..errors import FileFormatError
 from ..io.images import read_image
 from ..io.middlebury import read_calib
 from ..io.pfm import read_pfm
-from ._files import check_size, read_gray8, require
+from ._files import check_size, read_gray8, require, scene_folders
 from .sample import Sample
 
 DEFAULT_NDISP = 64
@@ -69,10 +69,7 @@ def load_scene(folder: str | os.PathLike) -> Sample:
 
 def find_scenes(root: str | os.PathLike) -> list[Path]:
     """Every scene folder under ``root`` (included), sorted by name."""
-    root = Path(root)
-    if not root.is_dir():
-        raise FileFormatError(f"dataset root {root} does not exist or is not a folder")
-    return sorted((Path(d) for d, _, _ in os.walk(root) if is_scene(Path(d))), key=lambda p: (p.name, str(p)))
+    return scene_folders(root, is_scene)
 
 
 def iter_scenes(root: str | os.PathLike) -> Iterator[Sample]:

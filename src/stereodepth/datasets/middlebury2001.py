@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import FileFormatError
 from ..io.images import read_image
-from ._files import check_size, find_first, read_scaled_disparity, region_masks, require
+from ._files import check_size, find_first, load_each, read_scaled_disparity, region_masks, require, scene_folders
 from .sample import Sample
 
 LEFT_FILES = ("im2.png", "im2.ppm")
@@ -95,18 +95,11 @@ def load_scene(folder: str | os.PathLike, *, scale: float | None = None, max_dis
 def find_scenes(root: str | os.PathLike, *, names: dict | None = None) -> list[Path]:
     """Every folder under ``root`` (included) with the 2001/2003 layout whose name is in ``names`` (default:
     the 2001 scenes), sorted by name."""
-    root = Path(root)
-    if not root.is_dir():
-        raise FileFormatError(f"dataset root {root} does not exist or is not a folder")
     names = SCENES_2001 if names is None else names
-    found = [Path(d) for d, _, _ in os.walk(root) if Path(d).name.lower() in names and is_scene(Path(d))]
-    return sorted(found, key=lambda p: (p.name.lower(), str(p)))
+    return scene_folders(root, lambda d: d.name.lower() in names and is_scene(d), casefold=True)
 
 
 def iter_scenes(root: str | os.PathLike) -> Iterator[Sample]:
     """Yield every Middlebury 2001 scene under ``root``; FileFormatError when there is none."""
-    scenes = find_scenes(root)
-    if not scenes:
-        raise FileFormatError(f"no Middlebury 2001 scene ({', '.join(SCENES_2001)}) under {root}")
-    for folder in scenes:
-        yield load_scene(folder)
+    yield from load_each(find_scenes(root), load_scene,
+                         f"no Middlebury 2001 scene ({', '.join(SCENES_2001)}) under {root}")

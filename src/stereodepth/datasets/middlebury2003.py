@@ -11,8 +11,8 @@ import os
 from pathlib import Path
 from typing import Iterator
 
-from ..errors import FileFormatError
 from . import middlebury2001
+from ._files import load_each
 from .sample import Sample
 
 #: scene -> (GT scale, max disparity).
@@ -33,8 +33,4 @@ def find_scenes(root: str | os.PathLike) -> list[Path]:
 
 def iter_scenes(root: str | os.PathLike) -> Iterator[Sample]:
     """Yield every Middlebury 2003 scene under ``root``; FileFormatError when there is none."""
-    scenes = find_scenes(root)
-    if not scenes:
-        raise FileFormatError(f"no Middlebury 2003 scene (cones, teddy) under {root}")
-    for folder in scenes:
-        yield load_scene(folder)
+    yield from load_each(find_scenes(root), load_scene, f"no Middlebury 2003 scene (cones, teddy) under {root}")

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import FileFormatError
 from ..io.images import read_image
-from ._files import check_size, read_scaled_disparity, require
+from ._files import check_size, load_each, read_scaled_disparity, require, scene_folders
 from .sample import Sample
 
 SIZE_SCALES = {"fullsize": 1, "halfsize": 2, "thirdsize": 3}
@@ -94,16 +94,10 @@ def load_scene(folder: str | os.PathLike, *, scale: int | None = None, max_dispa
 
 def find_scenes(root: str | os.PathLike) -> list[Path]:
     """Every folder under ``root`` (included) with view1.png, view5.png and disp1.png, sorted by name."""
-    root = Path(root)
-    if not root.is_dir():
-        raise FileFormatError(f"dataset root {root} does not exist or is not a folder")
-    return sorted((Path(d) for d, _, _ in os.walk(root) if is_scene(Path(d))), key=lambda p: (p.name, str(p)))
+    return scene_folders(root, is_scene)
 
 
 def iter_scenes(root: str | os.PathLike) -> Iterator[Sample]:
     """Yield every 2005/2006 scene under ``root``; FileFormatError when there is none."""
-    scenes = find_scenes(root)
-    if not scenes:
-        raise FileFormatError(f"no Middlebury 2005/2006 scene (view1.png, view5.png, disp1.png) under {root}")
-    for folder in scenes:
-        yield load_scene(folder)
+    yield from load_each(find_scenes(root), load_scene,
+                         f"no Middlebury 2005/2006 scene (view1.png, view5.png, disp1.png) under {root}")

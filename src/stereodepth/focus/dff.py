@@ -5,7 +5,8 @@ stereo):
 
 1. a focus measure per slice, in a window (:func:`stereodepth.focus.measures.focus_volume`), slices ordered by
    their inverse focus distance u = 1/s;
-2. optionally, every slice of that volume smoothed by a guided filter (He, Sun & Tang, TPAMI 2013) with the
+2. optionally, every slice of that volume smoothed by the guided filter (He, Sun & Tang, TPAMI 2013;
+   :func:`stereodepth.aggregate.guided_filter.guided_filter_slices`) with the
    sharpest-slice image as guide, so that a weakly textured pixel takes the focus evidence of the textured pixels
    of its own surface and not of the surface beside it (``radius`` > 0);
 3. each pixel's focus curve smoothed along the slices by a Gaussian of ``curve_sigma`` slices (S/10 unless
@@ -30,8 +31,8 @@ from typing import Literal
 
 import numpy as np
 
+from ..aggregate.guided_filter import guided_filter_slices
 from ..errors import InvalidInputError
-from ..filters import box_mean
 from .measures import MEASURES, Measure, focus_volume
 from .stack import check_stack
 
@@ -89,20 +90,6 @@ def gaussian_peak(volume: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray
     peak = np.where(ok, fitted, peak)
     curv = np.where(inner, c, np.nan)
     return peak, k, curv
-
-
-def guided_volume_filter(volume: np.ndarray, guide: np.ndarray, *, radius: int, eps: float) -> np.ndarray:
-    """He, Sun & Tang's guided filter of every slice of an (H, W, S) volume, one gray (H, W) guide:
-    q = ā I + b̄ with a = cov_w(I, p) / (var_w(I) + eps), b = p̄ − a Ī over (2r+1)² windows (clipped)."""
-    side = (2 * radius + 1, 2 * radius + 1)
-    I = np.asarray(guide, np.float32)
-    mi = box_mean(I, side)
-    var = box_mean(I * I, side) - mi * mi
-    p = np.asarray(volume, np.float32)
-    mp = box_mean(p, side)
-    a = (box_mean(p * I[:, :, None], side) - mp * mi[:, :, None]) / (var + np.float32(eps))[:, :, None]
-    b = mp - a * mi[:, :, None]
-    return box_mean(a, side) * I[:, :, None] + box_mean(b, side)
 
 
 def _gather(stack: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -178,7 +165,7 @@ def depth_from_focus(stack: np.ndarray, focus_distances: np.ndarray, *, measure:
     if radius > 0:
         guide = _gather(stack[order], np.argmax(volume, axis=2))
         guide = guide.mean(axis=2) if guide.ndim == 3 else guide
-        volume = np.maximum(guided_volume_filter(volume, guide, radius=radius, eps=eps), np.float32(0))
+        volume = np.maximum(guided_filter_slices(volume, guide, radius=radius, eps=eps), np.float32(0))
     if curve_sigma is None:
         curve_sigma = u.size / 10.0
     if curve_sigma > 0:

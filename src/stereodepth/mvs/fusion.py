@@ -99,13 +99,7 @@ def fuse(scene: Scene, depths: dict[int, np.ndarray], normals: dict[int, np.ndar
             if j == i:
                 continue
             V = scene.views[j]
-            uv, zj = V.project(X)
-            w, h = V.size
-            with np.errstate(invalid="ignore"):
-                qi, qj = np.round(uv[:, 0]), np.round(uv[:, 1])
-                ok = (zj > 0) & (qi >= 0) & (qi <= w - 1) & (qj >= 0) & (qj <= h - 1)
-            k = np.nonzero(ok)[0]
-            qx, qy = qi[k].astype(np.int64), qj[k].astype(np.int64)
+            k, qx, qy, zj = V.nearest_pixels(X)
             dj = depths[j][qy, qx].astype(np.float64)
             good = ~used[j][qy, qx] & (np.abs(dj - zj[k]) <= depth_tolerance * zj[k])
             Xj = (np.stack([qx, qy, np.ones_like(qx)], axis=1) @ np.linalg.inv(V.K).T * dj[:, None] - V.t) @ V.R

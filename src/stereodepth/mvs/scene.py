@@ -113,6 +113,17 @@ class View:
         uv[z <= 0] = np.nan
         return uv, z
 
+    def nearest_pixels(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The world points (N, 3) that project inside the image, each at its nearest pixel: (their indices k,
+        int64 columns, int64 rows, and the depths (N,) of every point), by :meth:`project`."""
+        uv, z = self.project(X)
+        w, h = self.size
+        with np.errstate(invalid="ignore"):
+            x, y = np.round(uv[:, 0]), np.round(uv[:, 1])
+            inside = (z > 0) & (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
+        k = np.nonzero(inside)[0]
+        return k, x[k].astype(np.int64), y[k].astype(np.int64), z
+
     def backproject(self, depth: np.ndarray) -> np.ndarray:
         """A z-depth map (H, W) -> world points (H, W, 3) (NaN where depth is NaN)."""
         h, w = depth.shape

@@ -32,6 +32,7 @@ written by :func:`stereodepth.io.ply.write_ply`.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,6 +81,13 @@ class VoxelModel:
 
 # --- kernels ---------------------------------------------------------------------------------------------------
 
+#: The views as the kernels see them: P (n, 3, 4) float64 projections, f (n,) focal lengths in px, sizes (n, 2)
+#: int64 (width, height), images (n, H, W, 3) float32 on the 8-bit scale, centres (n, 3) float64.
+Cameras = namedtuple("Cameras", "P f sizes images centres")
+#: One plane sweep: along ``axis`` (0, 1, 2) in ``direction`` (+1 or -1), with every camera (``use_all``) or only
+#: those behind the plane, and the photo-consistency test's threshold, min_views, background and outlier_fraction.
+Sweep = namedtuple("Sweep", "axis direction use_all threshold min_views background outlier_fraction")
+
 @njit(cache=True, inline="always")
 def _project(P, x, y, z):
     u = P[0, 0] * x + P[0, 1] * y + P[0, 2] * z + P[0, 3]
@@ -89,15 +97,15 @@ def _project(P, x, y, z):
 
 
 @njit(cache=True, inline="always")
-def _footprint(P, f, size, sizes, c, x, y, z, half_voxel):
+def _footprint(cams, c, x, y, z, half_voxel):
     # pixel rectangle [u0, u1] x [v0, v1] of a voxel in camera c, or u1 < u0 when it does not project inside
-    u, v, w = _project(P[c], x, y, z)
+    u, v, w = _project(cams.P[c], x, y, z)
     if w <= 0:
         return 0, -1, 0, -1
     u /= w
     v /= w
-    r = f[c] * half_voxel / w
-    wdt, hgt = sizes[c, 0], sizes[c, 1]
+    r = cams.f[c] * half_voxel / w
+    wdt, hgt = cams.sizes[c, 0], cams.sizes[c, 1]
     if u < -0.5 or v < -0.5 or u > wdt - 0.5 or v > hgt - 0.5:
         return 0, -1, 0, -1
     u0 = max(0, int(np.floor(u - r + 0.5)))
@@ -108,7 +116,8 @@ def _footprint(P, f, size, sizes, c, x, y, z, half_voxel):
 
 
 @njit(cache=True, parallel=True)
-def _silhouette_carve(occupied, origin, size, P, sizes, images, background):
+def _silhouette_carve(occupied, origin, size, cams, background):
+    P, sizes, images = cams.P, cams.sizes, cams.images
     nx, ny, nz = occupied.shape
     n_cam = P.shape[0]
     for i in prange(nx):
@@ -131,9 +140,12 @@ def _silhouette_carve(occupied, origin, size, P, sizes, images, background):
 
 
 @njit(cache=True, parallel=True)
-def _sweep(occupied, coloured, colours, origin, size, P, f, sizes, images, centres, axis, direction, use_all,
-           threshold, min_views, background, outlier_fraction):
+def _sweep(occupied, coloured, colours, origin, size, cams, sweep):
     # one plane sweep along +-axis; returns the number of voxels carved
+    P, images, centres = cams.P, cams.images, cams.centres
+    axis, direction, use_all = sweep.axis, sweep.direction, sweep.use_all
+    threshold, min_views, background = sweep.threshold, sweep.min_views, sweep.background
+    outlier_fraction = sweep.outlier_fraction
     dims = occupied.shape
     n_cam = P.shape[0]
     n_layers = dims[axis]
@@ -166,7 +178,7 @@ def _sweep(occupied, coloured, colours, origin, size, P, f, sizes, images, centr
                 for c in range(n_cam):
                     if not active[c]:
                         continue
-                    u0, u1, v0, v1 = _footprint(P, f, size, sizes, c, x, y, z, half)
+                    u0, u1, v0, v1 = _footprint(cams, c, x, y, z, half)
                     if u1 < u0:
                         continue
                     m = 0
@@ -242,7 +254,7 @@ def _sweep(occupied, coloured, colours, origin, size, P, f, sizes, images, centr
                     y = origin[1] + size * idx[1]
                     z = origin[2] + size * idx[2]
                     # the whole projection of the cube lies within its bounding sphere's (radius sqrt(3) s / 2)
-                    u0, u1, v0, v1 = _footprint(P, f, size, sizes, c, x, y, z, half * np.sqrt(3.0))
+                    u0, u1, v0, v1 = _footprint(cams, c, x, y, z, half * np.sqrt(3.0))
                     for vv in range(v0, v1 + 1):
                         for uu in range(u0, u1 + 1):
                             claimed[c, vv, uu] = True
@@ -285,7 +297,7 @@ def _prepare(scene, bounds, voxel_size, max_voxels, memory_budget):
     f = np.array([v.K[0, 0] for v in scene.views], np.float64)
     centres = np.stack([v.center for v in scene.views]).astype(np.float64)
     origin = lo + 0.5 * voxel_size
-    return dims, float(voxel_size), origin, images, P, f, sizes, centres
+    return dims, float(voxel_size), origin, Cameras(P, f, sizes, images, centres)
 
 
 def _check_threshold(threshold, min_views, outlier_fraction):
@@ -310,18 +322,17 @@ def detect_background(images: np.ndarray, sizes: np.ndarray, level: float = 20.0
 
 
 def _start(scene, bounds, voxel_size, max_voxels, background, memory_budget):
-    dims, size, origin, images, P, f, sizes, centres = _prepare(scene, bounds, voxel_size, max_voxels,
-                                                                memory_budget)
+    dims, size, origin, cams = _prepare(scene, bounds, voxel_size, max_voxels, memory_budget)
     if isinstance(background, str):
         if background != "auto":
             raise InvalidInputError(f"background must be a number, None or 'auto', got {background!r}")
-        background = detect_background(images, sizes)
+        background = detect_background(cams.images, cams.sizes)
     occupied = np.ones(dims, np.bool_)
     if background is not None:
-        _silhouette_carve(occupied, origin, size, P, sizes, images, float(background))
+        _silhouette_carve(occupied, origin, size, cams, float(background))
     coloured = np.zeros(dims, np.bool_)
     colours = np.zeros(dims + (3,), np.uint8)
-    return occupied, coloured, colours, origin, size, P, f, sizes, images, centres, background
+    return occupied, coloured, colours, origin, size, cams, background
 
 
 def voxel_colouring(scene, bounds, voxel_size: float | None = None, threshold: float = 40.0, min_views: int = 2,
@@ -344,10 +355,11 @@ def voxel_colouring(scene, bounds, voxel_size: float | None = None, threshold: f
     """
     _check_threshold(threshold, min_views, outlier_fraction)
     state = _start(scene, bounds, voxel_size, max_voxels, background, memory_budget)
-    occupied, coloured, colours, origin, size, P, f, sizes, images, centres, background = state
+    occupied, coloured, colours, origin, size, cams, background = state
     bg = -1.0 if background is None else float(background)
     lo, hi = origin - 0.5 * size, origin + size * (np.array(occupied.shape) - 0.5)
     axis = direction = None
+    centres = cams.centres
     for ax in np.argsort(-np.abs(centres.mean(axis=0) - 0.5 * (lo + hi))):
         if (centres[:, ax] < lo[ax]).all():
             axis, direction = int(ax), 1
@@ -358,9 +370,9 @@ def voxel_colouring(scene, bounds, voxel_size: float | None = None, threshold: f
     if axis is None:
         raise InvalidInputError("voxel colouring needs every camera on the same side of the box along some axis "
                                 "(the ordinal visibility constraint); these cameras surround it: use space_carving")
-    carved = _sweep(occupied, coloured, colours, origin, size, P, f, sizes, images, centres, axis, direction, True,
-                    float(threshold), int(min_views), bg,
-                    float(outlier_fraction))
+    sweep = Sweep(axis=axis, direction=direction, use_all=True, threshold=float(threshold), min_views=int(min_views),
+                  background=bg, outlier_fraction=float(outlier_fraction))
+    carved = _sweep(occupied, coloured, colours, origin, size, cams, sweep)
     return VoxelModel(occupied, coloured, colours, origin, size, int(carved))
 
 
@@ -376,7 +388,7 @@ def space_carving(scene, bounds, voxel_size: float | None = None, threshold: flo
     if isinstance(max_rounds, bool) or not isinstance(max_rounds, (int, np.integer)) or max_rounds < 1:
         raise InvalidInputError(f"max_rounds must be an integer >= 1, got {max_rounds!r}")
     state = _start(scene, bounds, voxel_size, max_voxels, background, memory_budget)
-    occupied, coloured, colours, origin, size, P, f, sizes, images, centres, background = state
+    occupied, coloured, colours, origin, size, cams, background = state
     bg = -1.0 if background is None else float(background)
     total = 0
     for rnd in range(max_rounds):
@@ -384,9 +396,9 @@ def space_carving(scene, bounds, voxel_size: float | None = None, threshold: flo
         for s, (axis, direction) in enumerate([(0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1)]):
             if progress is not None:
                 progress(rnd, s)
-            carved_round += _sweep(occupied, coloured, colours, origin, size, P, f, sizes, images, centres, axis,
-                                   direction, False, float(threshold), int(min_views), bg,
-                    float(outlier_fraction))
+            sweep = Sweep(axis=axis, direction=direction, use_all=False, threshold=float(threshold),
+                          min_views=int(min_views), background=bg, outlier_fraction=float(outlier_fraction))
+            carved_round += _sweep(occupied, coloured, colours, origin, size, cams, sweep)
         total += carved_round
         if carved_round == 0:
             break

@@ -43,13 +43,7 @@ def oriented_normals(scene: Scene, points: np.ndarray, depths, normals, toleranc
     best = np.full(len(points), -np.inf)
     out = np.zeros((len(points), 3))
     for i, v in enumerate(scene.views):
-        uv, z = v.project(points)
-        w, h = v.size
-        with np.errstate(invalid="ignore"):
-            x, y = np.round(uv[:, 0]), np.round(uv[:, 1])
-            inside = (z > 0) & (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
-        k = np.nonzero(inside)[0]
-        xi, yi = x[k].astype(np.int64), y[k].astype(np.int64)
+        k, xi, yi, z = v.nearest_pixels(points)
         d = depths[i][yi, xi].astype(np.float64)
         with np.errstate(invalid="ignore"):
             seen = np.abs(z[k] - d) <= tolerance

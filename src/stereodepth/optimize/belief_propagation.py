@@ -18,6 +18,8 @@ Huttenlocher's three speed-ups are all here:
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit, prange
 
@@ -28,10 +30,18 @@ from .min_convolution import min_convolve
 from .solution import Solution
 
 
+#: The four message volumes (H, W, D) float32, each named by where its messages come from.
+Messages = namedtuple("Messages", "from_left from_right from_up from_down")
+#: The schedule's parameters: the smoothness model's code (:attr:`Energy.code`), its truncation, the iterations.
+Schedule = namedtuple("Schedule", "model truncation iterations")
+
+
 @njit(cache=True, parallel=True)
-def _bp_iterations(data, lam_h, lam_v, from_left, from_right, from_up, from_down, model, truncation,
-                   iterations):
+def _bp_iterations(data, lam_h, lam_v, messages, schedule):
+    from_left, from_right, from_up, from_down = messages
+    model, truncation = schedule.model, schedule.truncation
     h, w, n = data.shape
+    iterations = schedule.iterations
     for t in range(iterations):
         parity = t % 2
         for y in prange(h):
@@ -125,7 +135,8 @@ def bp_beliefs(energy: Energy, *, iterations: int = 5, levels: int = 4) -> np.nd
             messages = [np.zeros((h, w, n), np.float32) for _ in range(4)]
         else:
             messages = [_upsample(m, (h, w)) for m in messages]
-        _bp_iterations(data, lh, lv, *messages, energy.code, float(energy.truncation), int(iterations))
+        schedule = Schedule(model=energy.code, truncation=float(energy.truncation), iterations=int(iterations))
+        _bp_iterations(data, lh, lv, Messages(*messages), schedule)
     data = pyramid[0][0]
     return data + messages[0] + messages[1] + messages[2] + messages[3]
 

@@ -179,6 +179,16 @@ def _initial_labels(energy: Energy) -> np.ndarray:
     return np.argmin(energy.volume.data, axis=2)
 
 
+def _solve(moves, volume, left, smoothness, smoothness_weight, truncation, edge_threshold, edge_weight, cycles,
+           memory_budget) -> Solution:
+    # the energy, the winner-take-all start, then ``moves`` (expansion_moves or swap_moves) to a local minimum
+    cycles = _check_cycles(cycles)
+    check_budget(*volume.shape, 8, 1.0, memory_budget, "graph cuts' data term")
+    energy = Energy.build(volume, left, smoothness, smoothness_weight, truncation, edge_threshold, edge_weight)
+    labels, history = moves(energy, _initial_labels(energy), cycles=cycles)
+    return Solution(energy.disparity(labels), None, history[-1])
+
+
 def alpha_expansion(volume: CostVolume, left: np.ndarray | None = None, *,
                     smoothness: SmoothnessModel = "truncated_linear",
                     smoothness_weight: float = 10.0, truncation: float = 4.0, edge_threshold: float = 12.0,
@@ -215,13 +225,11 @@ def alpha_expansion(volume: CostVolume, left: np.ndarray | None = None, *,
         Y. Boykov, O. Veksler and R. Zabih, "Fast approximate energy minimization via graph cuts", IEEE TPAMI
         23(11), 2001, doi:10.1109/34.969114.
     """
-    cycles = _check_cycles(cycles)
-    check_budget(*volume.shape, 8, 1.0, memory_budget, "graph cuts' data term")
-    energy = Energy.build(volume, left, smoothness, smoothness_weight, truncation, edge_threshold, edge_weight)
-    labels, history = expansion_moves(energy, _initial_labels(energy), cycles=cycles)
-    return Solution(energy.disparity(labels), None, history[-1])
+    return _solve(expansion_moves, volume, left, smoothness, smoothness_weight, truncation, edge_threshold,
+                  edge_weight, cycles, memory_budget)
 
 
+# alpha_expansion's signature, on purpose: the two moves are interchangeable optimizers of one energy
 def alpha_beta_swap(volume: CostVolume, left: np.ndarray | None = None, *,
                     smoothness: SmoothnessModel = "truncated_linear",
                     smoothness_weight: float = 10.0, truncation: float = 4.0, edge_threshold: float = 12.0,
@@ -234,32 +242,12 @@ def alpha_beta_swap(volume: CostVolume, left: np.ndarray | None = None, *,
     first-order model, including the semi-metrics "quadratic" and "truncated_quadratic".
 
     Parameters:
-        volume: the (H, W, D) matching-cost volume, the data term C (lower = better); not modified.
-        left: the reference image (8-bit scale) for the edge weights; None gives every pair weight 1.
         smoothness: any first-order model s (see :mod:`stereodepth.optimize.energy`). Default "truncated_linear".
-        smoothness_weight: lambda, the weight of the smoothness term, in the volume's cost units. Default 10.
-        truncation: T of the truncated models, in disparity steps (squared steps for "truncated_quadratic"). Default 4.
-        edge_threshold: the intensity step between 4-neighbours of ``left`` above which a pair counts as an edge,
-            8-bit levels. Default 12.
-        edge_weight: multiplier of lambda across an edge (< 1: jumps are cheaper there). Default 0.3.
         cycles: passes over all label pairs. Default 2.
-        memory_budget: bytes the float64 copy of the data term may take (default 4 GiB).
+        volume, left, smoothness_weight, truncation, edge_threshold, edge_weight, memory_budget: as in
+            :func:`alpha_expansion`.
 
-    Returns:
-        :class:`~stereodepth.optimize.Solution` with float32 integer disparities, ``volume=None`` (the sub-pixel step
-        of the pipeline then fits the matching cost) and the energy E(D) reached.
-
-    Raises:
-        InvalidInputError: a model the move cannot take, or a parameter out of its range.
-        StereoDepthError: PyMaxflow is missing (``pip install stereodepth[graphcut]``).
-        MemoryBudgetError: the float64 data term would exceed ``memory_budget``.
-
-    References:
-        Y. Boykov, O. Veksler and R. Zabih, "Fast approximate energy minimization via graph cuts", IEEE TPAMI
-        23(11), 2001, doi:10.1109/34.969114.
+    Returns, Raises, References: as :func:`alpha_expansion`.
     """
-    cycles = _check_cycles(cycles)
-    check_budget(*volume.shape, 8, 1.0, memory_budget, "graph cuts' data term")
-    energy = Energy.build(volume, left, smoothness, smoothness_weight, truncation, edge_threshold, edge_weight)
-    labels, history = swap_moves(energy, _initial_labels(energy), cycles=cycles)
-    return Solution(energy.disparity(labels), None, history[-1])
+    return _solve(swap_moves, volume, left, smoothness, smoothness_weight, truncation, edge_threshold,
+                  edge_weight, cycles, memory_budget)

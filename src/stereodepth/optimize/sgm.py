@@ -29,6 +29,7 @@ as much again in transposition; measured, the row version was no slower.)
 
 from __future__ import annotations
 
+from collections import namedtuple
 from typing import Literal
 
 import numpy as np
@@ -84,21 +85,27 @@ P2Mode = Literal["constant", "inverse", "edge"]
 _P2_MODES = {"constant": 0, "inverse": 1, "edge": 2}
 
 
+#: The kernels' penalties, typed once: P1 and P2 (int16, in the integer cost units), the P2 mode's code
+#: (:data:`_P2_MODES`), and the edge rule's threshold and divisor (float64).
+Penalties = namedtuple("Penalties", "p1 p2 mode edge_threshold edge_divisor")
+
+
 @njit(cache=True, inline="always")
-def _penalty(guide, y, x, py, px, p1, p2, mode, edge_threshold, edge_divisor):
-    if mode == 0:
+def _penalty(guide, y, x, py, px, pen):
+    p2 = pen.p2
+    if pen.mode == 0:
         return p2
     step = abs(guide[y, x] - guide[py, px])
-    if mode == 1:
+    if pen.mode == 1:
         if step > 1.0:
-            return np.int16(max(float(p1), float(p2) / step))
-    elif step > edge_threshold:
-        return np.int16(max(float(p1), float(p2) / edge_divisor))
+            return np.int16(max(float(pen.p1), float(p2) / step))
+    elif step > pen.edge_threshold:
+        return np.int16(max(float(pen.p1), float(p2) / pen.edge_divisor))
     return p2
 
 
 @njit(cache=True)
-def _vertical_sweep(cost, guide, dirs, p1, p2, mode, edge_threshold, edge_divisor, acc, sign):
+def _vertical_sweep(cost, guide, dirs, pen, acc, sign):
     # sign = +1: rows top to bottom, the paths come from p - (dy, dx); sign = -1: bottom to top, from p + (dy, dx).
     # The previous pixels lie on rows already done, kept in a ring of 3 rows indexed by the step count.
     h, w, n_disp = cost.shape
@@ -125,14 +132,14 @@ def _vertical_sweep(cost, guide, dirs, p1, p2, mode, edge_threshold, edge_diviso
                     m = _start(cost[y, x], lcur, acc[y, x], n_disp)
                 else:
                     mp = mbuf[k, ring, px + pad]
-                    pen2 = _penalty(guide, y, x, py, px, p1, p2, mode, edge_threshold, edge_divisor)
-                    m = _step(cost[y, x], lbuf[k, ring, px + pad], lcur, acc[y, x], p1, np.int16(mp + pen2), mp,
+                    pen2 = _penalty(guide, y, x, py, px, pen)
+                    m = _step(cost[y, x], lbuf[k, ring, px + pad], lcur, acc[y, x], pen.p1, np.int16(mp + pen2), mp,
                               n_disp)
                 mbuf[k, cur, x + pad] = m
 
 
 @njit(cache=True)
-def _horizontal_rows(cost, guide, p1, p2, mode, edge_threshold, edge_divisor, acc, y0, y1, sign):
+def _horizontal_rows(cost, guide, pen, acc, y0, y1, sign):
     # The left-to-right (sign = +1) or right-to-left (-1) path on rows y0..y1-1. The rows are interleaved so that a
     # pixel's path costs are read back several steps after they were written (reading them at once stalls on
     # store-to-load forwarding).
@@ -154,38 +161,38 @@ def _horizontal_rows(cost, guide, p1, p2, mode, edge_threshold, edge_divisor, ac
         for r in range(n_rows):
             y = y0 + r
             mp = mbuf[r, prv]
-            pen2 = _penalty(guide, y, x, y, px, p1, p2, mode, edge_threshold, edge_divisor)
-            mbuf[r, cur] = _step(cost[y, x], lbuf[r, prv], lbuf[r, cur], acc[y, x], p1, np.int16(mp + pen2), mp,
+            pen2 = _penalty(guide, y, x, y, px, pen)
+            mbuf[r, cur] = _step(cost[y, x], lbuf[r, prv], lbuf[r, cur], acc[y, x], pen.p1, np.int16(mp + pen2), mp,
                                  n_disp)
 
 
 @njit(parallel=True, cache=True)
-def _vertical_both(cost, guide, dirs, p1, p2, mode, edge_threshold, edge_divisor, acc_f, acc_b):
+def _vertical_both(cost, guide, dirs, pen, acc_f, acc_b):
     for s in prange(2):
         if s == 0:
-            _vertical_sweep(cost, guide, dirs, p1, p2, mode, edge_threshold, edge_divisor, acc_f, 1)
+            _vertical_sweep(cost, guide, dirs, pen, acc_f, 1)
         else:
-            _vertical_sweep(cost, guide, dirs, p1, p2, mode, edge_threshold, edge_divisor, acc_b, -1)
+            _vertical_sweep(cost, guide, dirs, pen, acc_b, -1)
 
 
 @njit(parallel=True, cache=True)
-def _horizontal_both_and_sum(cost, guide, p1, p2, mode, edge_threshold, edge_divisor, acc_f, acc_b, block,
-                             d_min, best_idx, best_cost, second_cost, right_idx):
+def _horizontal_both_and_sum(cost, guide, pen, acc_f, acc_b, block, d_min, best_idx, best_cost, second_cost,
+                             right_idx):
     # the horizontal paths of a block of rows, then the sum of all paths and the winners of each finished row
     h = cost.shape[0]
     n_blocks = (h + block - 1) // block
     for b in prange(n_blocks):
         y0 = b * block
         y1 = min(h, y0 + block)
-        _horizontal_rows(cost, guide, p1, p2, mode, edge_threshold, edge_divisor, acc_f, y0, y1, 1)
-        _horizontal_rows(cost, guide, p1, p2, mode, edge_threshold, edge_divisor, acc_b, y0, y1, -1)
+        _horizontal_rows(cost, guide, pen, acc_f, y0, y1, 1)
+        _horizontal_rows(cost, guide, pen, acc_b, y0, y1, -1)
         for y in range(y0, y1):
             a = acc_f[y]
             o = acc_b[y]
             for x in range(a.shape[0]):
                 for d in range(a.shape[1]):
                     a[x, d] = np.uint16(a[x, d] + o[x, d])
-            row_winners(a, d_min, best_idx[y], best_cost[y], second_cost[y], right_idx[y], False)
+            row_winners(a, d_min, best_idx[y], best_cost[y], second_cost[y], right_idx[y], with_second=False)
 
 
 def _integer_costs(volume: CostVolume, paths: int, p1: float, p2: float):
@@ -254,11 +261,11 @@ def _aggregate(volume, left, paths, p1, p2, p2_mode, edge_threshold, edge_diviso
     dirs = np.array(_VERTICAL[paths], np.int64)
     acc_f = scratch("sgm_path_sum", (h, w, n_disp), np.uint16)
     acc_b = scratch("sgm_backward_paths", (h, w, n_disp), np.uint16)
-    args = (np.int16(ip1), np.int16(ip2), _P2_MODES[p2_mode], float(edge_threshold), float(edge_divisor))
-    _vertical_both(cost, guide, dirs, *args, acc_f, acc_b)
+    pen = Penalties(np.int16(ip1), np.int16(ip2), _P2_MODES[p2_mode], float(edge_threshold), float(edge_divisor))
+    _vertical_both(cost, guide, dirs, pen, acc_f, acc_b)
     win = Winners(np.empty((h, w), np.int32), np.empty((h, w), np.float32), None, np.empty((h, w), np.int32))
     unused_second = np.empty((1, 1), np.float32)[np.zeros(h, np.int64)]  # (h, 1) rows, never written
-    _horizontal_both_and_sum(cost, guide, *args, acc_f, acc_b, _ROW_BLOCK, volume.d_min, win.index, win.cost,
+    _horizontal_both_and_sum(cost, guide, pen, acc_f, acc_b, _ROW_BLOCK, volume.d_min, win.index, win.cost,
                              unused_second, win.right_index)
     del acc_b
     smoothed = CostVolume(acc_f, volume.d_min, float(paths * (volume.invalid_cost * scale + ip2)))

@@ -60,11 +60,8 @@ def simple_tree(volume: CostVolume, left: np.ndarray | None = None, *, smoothnes
         left: the reference image (8-bit scale) for the edge weights; None gives every pair weight 1.
         smoothness: a first-order model or "second_order" (see :mod:`stereodepth.optimize.energy`). Default
             "truncated_linear".
-        smoothness_weight: lambda, the weight of the smoothness term, in the volume's cost units. Default 10.
-        truncation: T of the truncated models, in disparity steps (squared steps for "truncated_quadratic"). Default 4.
-        edge_threshold: the intensity step between 4-neighbours of ``left`` above which a pair counts as an edge,
-            8-bit levels. Default 12.
-        edge_weight: multiplier of lambda across an edge (< 1: jumps are cheaper there). Default 0.3.
+        smoothness_weight, truncation, edge_threshold, edge_weight: the grid energy's terms, as in
+            :func:`stereodepth.optimize.belief_propagation.belief_propagation` (defaults 10, 4, 12, 0.3).
         max_slope: S of the second-order model, disparity steps per pixel. Default 1.
         coupling: the weight of the horizontal tree's result in the vertical tree's data term (0: the vertical tree
             alone). Default 0.05.

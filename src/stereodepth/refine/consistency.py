@@ -17,6 +17,16 @@ from numba import njit, prange
 from ..errors import InvalidInputError
 
 
+@njit(cache=True, inline="always")
+def right_match(disparity_right, y, x, d):
+    """The right-view column x - round(d) that left pixel (x, y) with disparity d matches, and the right view's
+    disparity there (NaN when the column leaves the image). Shared by the check and the occlusion test."""
+    xr = x - int(np.floor(d + 0.5))
+    if xr < 0 or xr >= disparity_right.shape[1]:
+        return xr, np.float32(np.nan)
+    return xr, disparity_right[y, xr]
+
+
 @njit(parallel=True, cache=True)
 def _lr_check(disparity_left, disparity_right, max_diff, out):
     h, w = disparity_left.shape
@@ -26,11 +36,7 @@ def _lr_check(disparity_left, disparity_right, max_diff, out):
             out[y, x] = d
             if np.isnan(d):
                 continue
-            xr = x - int(np.floor(d + 0.5))
-            if xr < 0 or xr >= w:
-                out[y, x] = np.nan
-                continue
-            dr = disparity_right[y, xr]
+            _, dr = right_match(disparity_right, y, x, d)
             if np.isnan(dr) or abs(d - dr) > max_diff:
                 out[y, x] = np.nan
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .consistency import right_match
 from .fill import fill_background
 from .median import insert_sorted
 
@@ -100,14 +101,9 @@ def _occlusions(disparity_left, disparity_right, tolerance, out):
             if np.isnan(d):
                 out[y, x] = False
                 continue
-            xr = x - int(np.floor(d + 0.5))
-            if xr < 0:
-                out[y, x] = True  # the match leaves the right image: seen by the left camera only
-            elif xr >= w:
-                out[y, x] = False
-            else:
-                dr = disparity_right[y, xr]
-                out[y, x] = (not np.isnan(dr)) and dr > d + tolerance
+            xr, dr = right_match(disparity_right, y, x, d)
+            # a match left of the right image is seen by the left camera only
+            out[y, x] = xr < 0 or ((not np.isnan(dr)) and dr > d + tolerance)
 
 
 def occlusion_mask(disparity_left: np.ndarray, disparity_right: np.ndarray, *, tolerance: float = 1.0) -> np.ndarray:
