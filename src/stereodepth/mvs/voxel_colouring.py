@@ -97,15 +97,15 @@ def _project(P, x, y, z):
 
 
 @njit(cache=True, inline="always")
-def _footprint(cams, c, x, y, z, half_voxel):
+def _footprint(P, f, sizes, c, x, y, z, half_voxel):
     # pixel rectangle [u0, u1] x [v0, v1] of a voxel in camera c, or u1 < u0 when it does not project inside
-    u, v, w = _project(cams.P[c], x, y, z)
+    u, v, w = _project(P[c], x, y, z)
     if w <= 0:
         return 0, -1, 0, -1
     u /= w
     v /= w
-    r = cams.f[c] * half_voxel / w
-    wdt, hgt = cams.sizes[c, 0], cams.sizes[c, 1]
+    r = f[c] * half_voxel / w
+    wdt, hgt = sizes[c, 0], sizes[c, 1]
     if u < -0.5 or v < -0.5 or u > wdt - 0.5 or v > hgt - 0.5:
         return 0, -1, 0, -1
     u0 = max(0, int(np.floor(u - r + 0.5)))
@@ -141,8 +141,9 @@ def _silhouette_carve(occupied, origin, size, cams, background):
 
 @njit(cache=True, parallel=True)
 def _sweep(occupied, coloured, colours, origin, size, cams, sweep):
-    # one plane sweep along +-axis; returns the number of voxels carved
-    P, images, centres = cams.P, cams.images, cams.centres
+    # one plane sweep along +-axis; returns the number of voxels carved. The fields are unpacked once, here: arrays
+    # taken from a tuple inside the parallel loops would cost a reference count each time.
+    P, f, sizes, images, centres = cams.P, cams.f, cams.sizes, cams.images, cams.centres
     axis, direction, use_all = sweep.axis, sweep.direction, sweep.use_all
     threshold, min_views, background = sweep.threshold, sweep.min_views, sweep.background
     outlier_fraction = sweep.outlier_fraction
@@ -178,7 +179,7 @@ def _sweep(occupied, coloured, colours, origin, size, cams, sweep):
                 for c in range(n_cam):
                     if not active[c]:
                         continue
-                    u0, u1, v0, v1 = _footprint(cams, c, x, y, z, half)
+                    u0, u1, v0, v1 = _footprint(P, f, sizes, c, x, y, z, half)
                     if u1 < u0:
                         continue
                     m = 0
@@ -254,7 +255,7 @@ def _sweep(occupied, coloured, colours, origin, size, cams, sweep):
                     y = origin[1] + size * idx[1]
                     z = origin[2] + size * idx[2]
                     # the whole projection of the cube lies within its bounding sphere's (radius sqrt(3) s / 2)
-                    u0, u1, v0, v1 = _footprint(cams, c, x, y, z, half * np.sqrt(3.0))
+                    u0, u1, v0, v1 = _footprint(P, f, sizes, c, x, y, z, half * np.sqrt(3.0))
                     for vv in range(v0, v1 + 1):
                         for uu in range(u0, u1 + 1):
                             claimed[c, vv, uu] = True
