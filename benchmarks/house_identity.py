@@ -5,8 +5,9 @@ table gives, per case, the largest |difference| (NaN where the other side has a 
 ``inf``) and the time of each side. ``0`` means identical to the last bit, NaN pattern included.
 
 Cases: the core presets (fast, default, accurate) on MiddEval3-Q scenes; SGM, belief propagation and cross-based
-aggregation on one of their cost volumes; photometric stereo on DiLiGenT ball (least squares and the robust method);
-space carving on the Middlebury templeSparseRing (coarse voxels); depth from focus on a rendered focal stack.
+aggregation on one of their cost volumes; adaptive support weights and geodesic support on a crop; photometric
+stereo on DiLiGenT ball (least squares and the robust method); space carving on the Middlebury templeSparseRing
+(coarse voxels); the guided filter of depth from focus, and depth from focus on a rendered focal stack.
 
     python benchmarks/house_identity.py [--base /work/base] [--data ../shared/data] [--scenes ArtL,Teddy]
 """
@@ -65,7 +66,21 @@ def _cases(data: Path, scenes: list[str]):
         s, left, vol = census_volume()
         return {"bp": belief_propagation(vol, left).disparity, "cross": cross_based(vol, s.left, s.right).data}
 
+    def support_weights():
+        # adaptive support weights and geodesic support on a crop (they cost O(r^2) per cell)
+        from stereodepth.aggregate.adaptive_weights import adaptive_weights
+        from stereodepth.aggregate.geodesic import geodesic
+        from stereodepth.cost.pixelwise import truncated_absolute_difference
+
+        s = load_scene(data / "middlebury2014_trainingQ" / scenes[0])
+        left, right = s.left[100:180, 100:220], s.right[100:180, 100:220]
+        vol = truncated_absolute_difference(left, right, 24)
+        return {"asw": adaptive_weights(vol, left, right, radius=5).data,
+                "geodesic": geodesic(vol, left, radius=5).data,
+                "geodesic_both": geodesic(vol, left, right, radius=5, both_views=True).data}
+
     cases.append((f"sgm {scenes[0]}", sgm))
+    cases.append((f"asw/geodesic {scenes[0]} crop", support_weights))
     cases.append((f"bp/cross {scenes[0]}", bp_cross))
 
     def focus_guided_filter():

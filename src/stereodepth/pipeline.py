@@ -476,7 +476,9 @@ def _plain(value):
 #: The presets. ``default``: census 9x7 + 8-path SGM (edge-aware P2) + full refinement; ``fast``: the same with
 #: 4 paths on the pair downscaled by 2; ``accurate``: census plus a truncated gradient term. All three give the
 #: left band's out-of-image disparities a neutral cost (``out_of_view``, see cost.out_of_view). The penalties and
-#: that factor were chosen on the 15 MiddEval3 quarter-size training scenes (benchmarks/RESULTS.md).
+#: that factor were chosen on the 15 MiddEval3 quarter-size training scenes (benchmarks/RESULTS.md). Each preset is
+#: written out whole, not as overrides of another, so that it reads in one place and a change to one leaves the
+#: others as they were tuned.
 _PRESETS: dict[str, dict] = {
     "fast": {
         "images": {"colour": "gray", "downscale": 2},

@@ -107,7 +107,7 @@ def adaptive_weights(volume: CostVolume, left: np.ndarray, right: np.ndarray, *,
     gamma_c, gamma_p = check_positive("gamma_c", gamma_c), check_positive("gamma_p", gamma_p)
 
     def block(y0, y1):
-        return (_weights(lab_l, y0, y1, radius, gamma_c, gamma_p, False),
-                _weights(lab_r, y0, y1, radius, gamma_c, gamma_p, True))
+        return (_weights(lab_l, y0, y1, radius, gamma_c, gamma_p, transpose=False),
+                _weights(lab_r, y0, y1, radius, gamma_c, gamma_p, transpose=True))
 
     return aggregate_with_weights(volume, block, radius)

@@ -154,7 +154,8 @@ def geodesic(volume: CostVolume, left: np.ndarray, right: np.ndarray | None = No
     iterations = check_positive("iterations", iterations, integer=True)
 
     def block(y0, y1):
-        return (_weights(edges_l, y0, y1, radius, np.float32(gamma), iterations, False, False),
-                _weights(edges_r, y0, y1, radius, np.float32(gamma), iterations, True, not both_views))
+        return (_weights(edges_l, y0, y1, radius, np.float32(gamma), iterations, transpose=False, ones=False),
+                _weights(edges_r, y0, y1, radius, np.float32(gamma), iterations, transpose=True,
+                         ones=not both_views))
 
     return aggregate_with_weights(volume, block, radius)
