@@ -127,3 +127,21 @@ def test_staged_folder_appears_whole_or_not_at_all(tmp_path):
         (stage / "keep.txt").write_text("new")
     assert (out / "keep.txt").read_text() == "new" and [p.name for p in (out / "sub").iterdir()] == ["fresh.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_staged_remove_drops_stale_outputs_at_commit_only(tmp_path):
+    from stereodepth.io.atomic import staged_outputs
+
+    (tmp_path / "frames").mkdir()
+    (tmp_path / "frames" / "000000.pfm").write_bytes(b"old")
+    (tmp_path / "old.txt").write_text("old")
+    with pytest.raises(RuntimeError):
+        with staged_outputs() as stage:
+            stage.remove(tmp_path / "frames")
+            raise RuntimeError("failed run")
+    assert (tmp_path / "frames" / "000000.pfm").read_bytes() == b"old"  # a failed run removes nothing
+    with staged_outputs() as stage:
+        stage.file(tmp_path / "new.txt").write_text("new")
+        stage.remove(tmp_path / "frames")
+        stage.remove(tmp_path / "old.txt")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["new.txt"]

@@ -136,3 +136,36 @@ def test_kitti_000070_reproduces_the_public_code(data_root):
     gt = s.metadata["gt_by_region"]
     assert abs(kitti_d1(disp, gt["all"])["d1_all_all"] - 2.88) < 0.1
     assert abs(kitti_d1(disp, gt["nonocc"])["d1_all_all"] - 2.28) < 0.1
+
+
+def test_onednn_volume_is_the_concat_volume_in_ndhwc():
+    from stereodepth.learned.psmnet_onednn import ndhwc_volume
+
+    g = torch.Generator().manual_seed(3)
+    ref, tgt = torch.randn(1, 4, 3, 9, generator=g), torch.randn(1, 4, 3, 9, generator=g)
+    vol = ndhwc_volume(ref.contiguous(memory_format=torch.channels_last),
+                       tgt.contiguous(memory_format=torch.channels_last), 5)
+    assert vol.shape == (1, 8, 5, 3, 9) and vol.is_contiguous(memory_format=torch.channels_last_3d)
+    assert torch.equal(vol, concat_volume(ref, tgt, 5))
+
+
+def test_onednn_forward_equals_the_module_forward():
+    """The fused oneDNN executor (float32, channels-last) computes the folded network's function."""
+    from stereodepth.learned import psmnet_onednn
+
+    if not psmnet_onednn.onednn_available():
+        pytest.skip("this torch has no oneDNN fused convolutions")
+    torch.manual_seed(0)
+    model = PSMNet(16).eval()
+    _randomise_batchnorm(model)
+    plain = fuse_for_inference(model, onednn=False)
+    fast = fuse_for_inference(model)
+    assert fast.onednn and not plain.onednn
+    g = torch.Generator().manual_seed(4)
+    left = torch.randn(1, 3, 256, 272, generator=g)
+    right = torch.roll(left, -3, 3) + 0.05 * torch.randn(1, 3, 256, 272, generator=g)
+    with torch.inference_mode():
+        want, got = model(left, right, 32), fast(left, right, 32)
+        assert _close(plain(left, right, 32), want, 1e-4)
+    assert got.shape == want.shape == (1, 256, 272)
+    assert float((got - want).abs().max()) < 1e-3 and float(want.std()) > 0.1  # a real, non-constant answer

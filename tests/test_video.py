@@ -130,3 +130,37 @@ def test_rig_rectification_maps_are_applied(videos, tmp_path):
         raw = read_pfm(tmp_path / "plain" / "frames" / f"{i:06d}.pfm")[8:-8, 24:-8]
         assert np.mean(np.abs(disp - d) <= 1) > 0.8
         assert np.mean(np.abs(raw - d) <= 1) < 0.5
+
+
+def test_rerun_without_pfm_removes_the_old_frames_and_keeps_the_disparities(videos, tmp_path):
+    """Issue 23: a rerun without --pfm left the earlier run's frames/ beside a video they no longer match."""
+    left, right, _, pairs = videos
+    out = tmp_path / "out"
+    first = match_video(left, right, out, max_disparity=15, pfm=True)
+    assert len(list((out / "frames").glob("*.pfm"))) == len(SHIFTS) and first["first_frame_s"] > 0
+    again = match_video(left, right, out, max_disparity=15, match_threads=1)
+    assert again["frames"] == len(SHIFTS)
+    assert sorted(p.name for p in out.iterdir()) == ["disparity.avi"]  # no frames/, no temporary entries
+
+
+def test_a_failing_frame_leaves_the_earlier_outputs_untouched(videos, tmp_path):
+    left, right, _, _ = videos
+    out = tmp_path / "out"
+    match_video(left, right, out, max_disparity=15, pfm=True)
+    before = {p.name: p.read_bytes() for p in (out / "frames").iterdir()}
+    video = (out / "disparity.avi").read_bytes()
+
+    class Broken:
+        calls = 0
+
+        def run(self, *args, **kwargs):
+            Broken.calls += 1
+            if Broken.calls == 3:
+                raise InvalidInputError("frame 3 is broken")
+            return Pipeline.preset("default").run(*args, **kwargs)
+
+    with pytest.raises(InvalidInputError, match="frame 3 is broken"):
+        match_video(left, right, out, max_disparity=15, pipeline=Broken())
+    assert {p.name: p.read_bytes() for p in (out / "frames").iterdir()} == before  # a failed rerun keeps them
+    assert (out / "disparity.avi").read_bytes() == video
+    assert sorted(p.name for p in out.iterdir()) == ["disparity.avi", "frames"]

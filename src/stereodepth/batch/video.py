@@ -7,15 +7,25 @@ every frame, ``viz.colorize_disparity``) and written with ``VideoWriter``. With 
 chunks of ``chunk`` frames; each chunk is gathered in submission order (``Client.gather`` of a list), at most two
 chunks in flight, so the output keeps the input order and memory stays bounded.
 
+In this process the work is a three-stage pipeline: a reader thread decodes (and rectifies) the next frames while
+this thread matches the current one, and a writer thread colourises, encodes and saves the previous ones (OpenCV's
+decoder and encoder release the GIL); queues of :data:`QUEUE_DEPTH` frames bound the memory. The matcher's Numba
+kernels run on ``match_threads`` threads (default: the cores left after one for decoding and encoding, at least
+one), the first frame warms the kernels and the scratch buffers (``stereodepth.scratch``) and is left out of the
+fps, and the disparities are those of ``pipeline.run`` on each frame, bit for bit.
+
 The disparity video and the frames folder are staged under temporary names and renamed together at the end
 (:func:`stereodepth.io.atomic.staged_outputs`): a failed or interrupted run leaves neither a half-written video nor
-frame PFMs, and a rerun's ``frames/`` replaces the old one instead of mixing old frames with new ones. A video that
+frame PFMs, and a rerun's ``frames/`` replaces the old one instead of mixing old frames with new ones (a rerun
+without PFMs removes an earlier run's ``frames/``, which no longer matches the video). A video that
 ends before the frame count its header announces (a truncated file) is an error, not a shorter result.
 """
 
 from __future__ import annotations
 
 import os
+import queue
+import threading
 import time
 from pathlib import Path
 
@@ -24,6 +34,9 @@ import numpy as np
 from ..errors import FileFormatError, InvalidInputError
 
 VIDEO_NAME = "disparity.avi"
+#: Frames queued between the reader, the matcher and the writer (each way).
+QUEUE_DEPTH = 3
+_DONE = object()
 
 
 def _open(path) -> "object":
@@ -44,8 +57,8 @@ def _props(cap) -> tuple[int, int, int, float]:
             int(cap.get(cv2.CAP_PROP_FRAME_COUNT)), float(cap.get(cv2.CAP_PROP_FPS) or 0.0))
 
 
-def _frames(caps: list, sbs: bool):
-    """Yield (left, right) RGB frames in order."""
+def _frames(caps: list, sbs: bool, maps=None):
+    """Yield (left, right) RGB frames in order (rectified with ``maps`` when given)."""
     import cv2
 
     while True:
@@ -55,19 +68,91 @@ def _frames(caps: list, sbs: bool):
         images = [cv2.cvtColor(f, cv2.COLOR_BGR2RGB) for _, f in grabbed]
         if sbs:
             half = images[0].shape[1] // 2
-            yield np.ascontiguousarray(images[0][:, :half]), np.ascontiguousarray(images[0][:, half:2 * half])
+            pair = np.ascontiguousarray(images[0][:, :half]), np.ascontiguousarray(images[0][:, half:2 * half])
         else:
-            yield images[0], images[1]
+            pair = images[0], images[1]
+        yield pair if maps is None else tuple(_rectify(img, m) for img, m in zip(pair, maps))
+
+
+def _rectify(image: np.ndarray, maps) -> np.ndarray:
+    import cv2
+
+    return cv2.remap(image, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+
+
+class _Stage(threading.Thread):
+    """A daemon thread feeding (``source``: an iterator, its items put on :attr:`out`) or draining (``sink``: called
+    on every item taken from :attr:`inbox`) a bounded queue; its exception is re-raised by :meth:`finish`."""
+
+    def __init__(self, source=None, sink=None):
+        super().__init__(daemon=True)
+        self.source, self.sink, self.error = source, sink, None
+        self.out: queue.Queue = queue.Queue(QUEUE_DEPTH)
+        self.inbox: queue.Queue = queue.Queue(QUEUE_DEPTH)
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        try:
+            if self.source is not None:
+                for item in self.source:
+                    while not self.stop.is_set():
+                        try:
+                            self.out.put(item, timeout=0.1)
+                            break
+                        except queue.Full:
+                            pass
+                    if self.stop.is_set():
+                        return
+            else:
+                while (item := self.inbox.get()) is not _DONE:
+                    if self.error is None:
+                        self.sink(item)
+        except BaseException as exc:  # noqa: BLE001 - handed to the main thread by finish()
+            self.error = exc
+        finally:
+            if self.source is not None:
+                self.stop.set()
+                self.out.put(_DONE)
+
+    def items(self):
+        """The source's items, in order (the main thread's side of a feeding stage)."""
+        while (item := self.out.get()) is not _DONE:
+            yield item
+        self.finish()
+
+    def put(self, item) -> None:
+        """Hand ``item`` to a draining stage (raises its error as soon as it has failed)."""
+        if self.error is not None:
+            self.finish()
+        self.inbox.put(item)
+
+    def finish(self) -> None:
+        """Stop the stage, wait for it and raise its exception, if any."""
+        if self.source is not None:
+            self.stop.set()
+            while self.is_alive():
+                try:
+                    self.out.get(timeout=0.1)
+                except queue.Empty:
+                    pass
+        else:
+            self.inbox.put(_DONE)
+        self.join()
+        if self.error is not None:
+            error, self.error = self.error, None
+            raise error
+
+
+def default_match_threads() -> int:
+    """Numba threads for matching in :func:`match_video`: the cores left after one for decoding and encoding."""
+    return max(1, (os.cpu_count() or 1) - 1)
 
 
 def match_frame(pipeline, left: np.ndarray, right: np.ndarray, max_disparity: int, min_disparity: int,
                 maps=None) -> np.ndarray:
     """One frame pair (rectified first with ``maps`` = ((mx1, my1), (mx2, my2)) when given) -> disparity."""
     if maps is not None:
-        import cv2
-
-        left = cv2.remap(left, *maps[0], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-        right = cv2.remap(right, *maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        left, right = _rectify(left, maps[0]), _rectify(right, maps[1])
     return pipeline.run(left, right, max_disparity, min_disparity)
 
 
@@ -75,7 +160,7 @@ def match_video(left: str | os.PathLike, right: str | os.PathLike | None, output
                 max_disparity: int, min_disparity: int = 0, sbs: bool = False, preset: str = "default",
                 pipeline=None, rig: str | os.PathLike | None = None, pfm: bool = False, workers: int = 0,
                 chunk: int = 8, client=None, scheduler: str | None = None, fourcc: str = "MJPG",
-                progress=None) -> dict:
+                progress=None, match_threads: int | None = None) -> dict:
     """Match a stereo video; write ``OUT/disparity.avi`` (colourised) and, with ``pfm``, ``OUT/frames/NNNNNN.pfm``.
 
     Parameters:
@@ -87,9 +172,12 @@ def match_video(left: str | os.PathLike, right: str | os.PathLike | None, output
         workers: 0 (default) matches in this process; N > 0 a LocalCluster of N workers; or ``scheduler`` /
             ``client`` for an existing cluster. chunk: frames per chunk sent to the workers (default 8).
         fourcc: the disparity video's codec (default "MJPG").
-        progress: called as ``progress(frames_done, frames_declared)`` after each frame is written.
+        progress: called as ``progress(frames_done, frames_declared)`` after each frame is written (from the writer
+            thread).
+        match_threads: Numba threads of the in-process matcher (None = :func:`default_match_threads`).
 
-    Returns a dict: frames, fps (frames matched per second, wall clock of the loop), size, video path.
+    Returns a dict: frames, fps (frames matched and written per second, wall clock, after the first frame),
+    first_frame_s (the first frame's matching, with the warm-up of kernels and buffers), size, video path.
     Raises FileFormatError / InvalidInputError before writing anything when a video cannot be opened or the two
     streams differ in size or frame count.
     """
@@ -160,19 +248,30 @@ def match_video(left: str | os.PathLike, right: str | os.PathLike | None, output
                 if progress is not None:
                     progress(n, count)
 
+            reader = _Stage(source=_frames(caps, sbs, maps if client is None else None))
+            sink = _Stage(sink=emit)
+            threads = None
             try:
                 t0 = time.perf_counter()
-                frames = _frames(caps, sbs)
+                t_warm = None
+                reader.start()
+                sink.start()
                 if client is None:
-                    for l_img, r_img in frames:
-                        emit(match_frame(pipe, l_img, r_img, max_disparity, min_disparity, maps))
+                    import numba
+
+                    threads = numba.get_num_threads()
+                    numba.set_num_threads(min(match_threads or default_match_threads(), threads))
+                    for l_img, r_img in reader.items():
+                        sink.put(pipe.run(l_img, r_img, max_disparity, min_disparity))
+                        if t_warm is None:
+                            t_warm = time.perf_counter()
                 else:
                     remote_pipe, remote_maps = client.scatter(pipe, broadcast=True), maps
                     if maps is not None:
                         remote_maps = client.scatter(maps, broadcast=True)
                     pending: list = []
                     batch: list = []
-                    for pair in frames:
+                    for pair in reader.items():
                         batch.append(client.submit(match_frame, remote_pipe, *pair, max_disparity, min_disparity,
                                                    remote_maps, pure=False))
                         if len(batch) == chunk:
@@ -180,18 +279,30 @@ def match_video(left: str | os.PathLike, right: str | os.PathLike | None, output
                             batch = []
                             if len(pending) > 2:
                                 for disp in client.gather(pending.pop(0)):
-                                    emit(disp)
+                                    sink.put(disp)
                     pending.append(batch)
                     for b in pending:
                         for disp in client.gather(b):
-                            emit(disp)
+                            sink.put(disp)
+                sink.finish()
                 elapsed = time.perf_counter() - t0
+                warm_s = (t_warm - t0) if t_warm is not None else 0.0
             finally:
+                if threads is not None:
+                    numba.set_num_threads(threads)
+                for stage_thread in (reader, sink):
+                    if stage_thread.is_alive():
+                        try:
+                            stage_thread.finish()
+                        except BaseException:  # noqa: BLE001 - the error already raised wins
+                            pass
                 writer.release()
                 if own is not None:
                     own.close()
                     if cluster is not None:
                         cluster.close()
+            if not pfm and (out / "frames").is_dir():
+                stage.remove(out / "frames")
             if n == 0:
                 raise FileFormatError(f"no frame could be read from {left}")
             if n < count:
@@ -200,5 +311,7 @@ def match_video(left: str | os.PathLike, right: str | os.PathLike | None, output
     finally:
         for cap in caps:
             cap.release()
-    return {"frames": n, "fps": n / elapsed if elapsed > 0 else float("inf"), "size": (width, height),
+    steady = elapsed - warm_s if n > 1 else elapsed  # the first frame (warm-up) left out when there are others
+    rate = (n - 1 if n > 1 else n) / steady if steady > 0 else float("inf")
+    return {"frames": n, "fps": rate, "first_frame_s": warm_s, "size": (width, height),
             "video": str(out / VIDEO_NAME), "frames_declared": count}

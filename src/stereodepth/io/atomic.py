@@ -102,6 +102,7 @@ class StagedOutputs:
     def __init__(self) -> None:
         self._files: list[tuple[Path, Path]] = []
         self._folders: list[tuple[Path, Path]] = []
+        self._removed: list[Path] = []
         self._made: list[Path] = []
 
     def _parent(self, target: Path) -> Path:
@@ -138,8 +139,14 @@ class StagedOutputs:
         self._folders.append((tmp, target))
         return tmp
 
+    def remove(self, target: str | os.PathLike) -> None:
+        """Remove ``target`` (a file or folder an earlier run wrote that this one does not) at commit, with the
+        renames; a discarded stage leaves it."""
+        self._removed.append(Path(target))
+
     def commit(self) -> None:
-        """Rename every staged output to its target (files are fsynced first; each rename is atomic)."""
+        """Rename every staged output to its target (files are fsynced first; each rename is atomic), then remove
+        the targets given to :meth:`remove` (a folder is first renamed aside, so it vanishes at once)."""
         import shutil
 
         for tmp, target in self._files:
@@ -159,7 +166,14 @@ class StagedOutputs:
             os.replace(tmp, target)
             if old is not None:
                 shutil.rmtree(old, ignore_errors=True)
-        self._files, self._folders, self._made = [], [], []
+        for target in self._removed:
+            if target.is_dir() and not target.is_symlink():
+                old = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.", suffix=".old"))
+                os.replace(target, old / target.name)
+                shutil.rmtree(old, ignore_errors=True)
+            elif target.exists() or target.is_symlink():
+                target.unlink()
+        self._files, self._folders, self._removed, self._made = [], [], [], []
 
     def discard(self) -> None:
         """Remove every temporary output and the folders this stage created."""
@@ -174,7 +188,7 @@ class StagedOutputs:
                 made.rmdir()
             except OSError:
                 pass
-        self._files, self._folders, self._made = [], [], []
+        self._files, self._folders, self._removed, self._made = [], [], [], []
 
 
 @contextmanager

@@ -207,6 +207,9 @@ class PSMNet(nn.Module):
         band: rows per band of the final upsampling + regression (None = the whole volume at once).
         volume_dtype: None (the features' dtype) or ``torch.bfloat16``: the 3-D stage then runs in that dtype, in
             the channels-last-3d layout (set by :func:`fuse_for_inference`); the regression stays float32.
+        onednn: True (set by :func:`fuse_for_inference`) runs float32 CPU inference as fused oneDNN primitives in
+            channels-last layouts (:mod:`stereodepth.learned.psmnet_onednn`); other devices and dtypes, and
+            training, take the module's own path.
 
     Inputs are ImageNet-normalised RGB (see :func:`stereodepth.learned.network_method.normalise_image`) of a
     height and width that are multiples of 16 and at least 256. In training mode the forward pass returns the three
@@ -219,6 +222,7 @@ class PSMNet(nn.Module):
         self.volume = "shift"
         self.band: int | None = 32
         self.volume_dtype = None
+        self.onednn = False
         self.feature_extraction = feature_extraction()
         self.dres0 = nn.Sequential(convbn_3d(64, 32, 3, 1, 1), nn.ReLU(inplace=True),
                                    convbn_3d(32, 32, 3, 1, 1), nn.ReLU(inplace=True))
@@ -247,6 +251,10 @@ class PSMNet(nn.Module):
         that the 1/4-resolution volume halves twice in the hourglasses). Passing the levels per call leaves the
         module unchanged, so threads can share one model with different ranges."""
         levels = self.maxdisp if maxdisp is None else int(maxdisp)
+        if self.onednn and not self.training and left.device.type == "cpu" and left.dtype == torch.float32:
+            from . import psmnet_onednn
+
+            return psmnet_onednn.forward(self, left, right, levels)
         costs = self.regularise(self.feature_extraction(left), self.feature_extraction(right), levels)
         h, w = left.shape[2], left.shape[3]
         if self.training:
@@ -284,7 +292,7 @@ def bfloat16_is_fast() -> bool:
         return False
 
 
-def fuse_for_inference(model: nn.Module, bfloat16: bool = False) -> nn.Module:
+def fuse_for_inference(model: nn.Module, bfloat16: bool = False, onednn: bool = True) -> nn.Module:
     """A copy of ``model`` in eval mode with every (conv, batch-norm) pair of a Sequential folded into one conv.
 
     ``BN(W * x) = gamma (W * x - mu) / sqrt(var + eps) + beta`` = ``(s W) * x + (beta - s mu)`` with ``s = gamma /
@@ -292,6 +300,8 @@ def fuse_for_inference(model: nn.Module, bfloat16: bool = False) -> nn.Module:
     The copy computes the same function up to float rounding; its state-dict names differ (load weights first).
     ``bfloat16=True`` also casts the 3-D stage to bfloat16 in the channels-last-3d layout (about 7x faster 3-D
     convolutions on CPUs with AMX; 8-bit mantissa, so disparities move by a few hundredths of a pixel).
+    ``onednn=True`` (float32 only, where torch has oneDNN) stores the weights channels-last and makes CPU forward
+    passes run as fused oneDNN primitives (:mod:`stereodepth.learned.psmnet_onednn`).
     """
     fused = copy.deepcopy(model).eval()
     convs = (nn.Conv2d, nn.Conv3d, nn.ConvTranspose3d)
@@ -314,4 +324,10 @@ def fuse_for_inference(model: nn.Module, bfloat16: bool = False) -> nn.Module:
         for name in ("dres0", "dres1", "dres2", "dres3", "dres4", "classif1", "classif2", "classif3"):
             getattr(fused, name).to(torch.bfloat16).to(memory_format=torch.channels_last_3d)
         fused.volume_dtype = torch.bfloat16
+    elif onednn:
+        from . import psmnet_onednn
+
+        if psmnet_onednn.onednn_available():
+            fused.onednn = True
+            psmnet_onednn.to_channels_last(fused)
     return fused
