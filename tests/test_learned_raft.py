@@ -84,3 +84,18 @@ def test_sequence_loss_training_converges_on_random_dots():
         torch.set_num_threads(threads)
     assert np.mean(run.losses[-5:]) < 0.75 * np.mean(run.losses[:3])
     assert run.epe_after < 0.8 * run.epe_before and run.epe_after < 3.5
+
+
+def test_progress_is_reported_after_every_update_iteration():
+    """The CLI's progress bar for RAFT-Stereo: match_network hands progress(done, total) to each update."""
+    from stereodepth.learned.network_method import match_network
+
+    torch.manual_seed(0)
+    model = RAFTStereo(SMALL, iters=3).eval()
+    seen = []
+    rng = np.random.default_rng(0)
+    left = (rng.random((64, 96)) * 255).astype(np.uint8)
+    disp = match_network(left, np.roll(left, -2, 1), "raft", 16, model=model,
+                         progress=lambda done, total: seen.append((done, total)))
+    assert seen == [(1, 3), (2, 3), (3, 3)]
+    assert disp.shape == left.shape and disp.dtype == np.float32

@@ -154,13 +154,16 @@ def match_command(
             preset, config, None, None, None).refinement.left_right_check:
         console.print(f"note: optimizer {optimizer} returns no cost volume: the left-right check and the "
                       "uniqueness ratio are off", highlight=False, soft_wrap=True)
-    with progress_bar(f"matching ({method if network else (config or preset)})"):
+    label = f"matching ({method if network else (config or preset)})"
+    if method == "raft":
+        label = "RAFT-Stereo update iterations"
+    with progress_bar(label) as bar:
         t0 = time.perf_counter()
         if network:
             from ..learned.network_method import match_network
 
             disp = match_network(left_img, right_img, method, max_disparity, min_disparity, memory_budget=budget,
-                                 model=model)
+                                 model=model, progress=lambda done, total: bar.update(completed=done, total=total))
         else:
             disp = pipe.run(left_img, right_img, max_disparity, min_disparity, dense=dense, bit_depth=bit_depth,
                             memory_budget=budget, tiling=tiling)

@@ -303,9 +303,10 @@ def _resize(image: np.ndarray, height: int, width: int) -> np.ndarray:
 
 
 def run_network(model, left: np.ndarray, right: np.ndarray, method: str, device: str = "cpu",
-                levels: int | None = None):
+                levels: int | None = None, progress=None):
     """Forward pass on one pair at its own size: normalise, pad (top, right), run over ``levels`` disparity
-    levels (None = the model's own; ignored by RAFT-Stereo), crop; float32 (H, W)."""
+    levels (None = the model's own; ignored by RAFT-Stereo), crop; float32 (H, W). ``progress(done, total)`` is
+    passed to RAFT-Stereo's forward (called after each update iteration); the other networks ignore it."""
     torch = require_torch("network inference")
     spec = network_spec(method)
     h, w = left.shape[:2]
@@ -319,14 +320,16 @@ def run_network(model, left: np.ndarray, right: np.ndarray, method: str, device:
         x = np.zeros((3, hp, wp), np.float32)
         x[:, hp - h:, :w] = normalise_image(img, spec.normalise).transpose(2, 0, 1)
         tensors.append(torch.from_numpy(x)[None].to(device))
+    kwargs = {"progress": progress} if progress is not None and method == "raft" else {}
     with torch.inference_mode():
-        out = model(*tensors, maxdisp=levels) if levels and spec.levels else model(*tensors)
+        out = model(*tensors, maxdisp=levels) if levels and spec.levels else model(*tensors, **kwargs)
     return out[0, hp - h:, :w].float().cpu().numpy()
 
 
 def match_network(left: np.ndarray, right: np.ndarray, method: str = "psmnet", max_disparity: int | None = None,
                   min_disparity: int = 0, *, weights: str | os.PathLike | None = None, device: str = "cpu",
-                  memory_budget: int | None = None, precision: str = "auto", model=None) -> np.ndarray:
+                  memory_budget: int | None = None, precision: str = "auto", model=None,
+                  progress=None) -> np.ndarray:
     """Disparity of a rectified pair by an end-to-end network (left view reference, float32, NaN = invalid).
 
     Parameters:
@@ -344,6 +347,7 @@ def match_network(left: np.ndarray, right: np.ndarray, method: str = "psmnet", m
         model: an already loaded network (skips ``weights`` and ``device`` loading; for repeated calls). It is
             never modified: the levels go to its forward pass (``model(left, right, maxdisp=levels)`` for PSMNet
             and GC-Net), so threads can share it.
+        progress: ``progress(done, total)`` after each RAFT-Stereo update iteration (ignored by the others).
     """
     validate_pair(left, right)
     check_network_range(method, max_disparity, min_disparity)
@@ -357,12 +361,12 @@ def match_network(left: np.ndarray, right: np.ndarray, method: str = "psmnet", m
     else:
         device = next(model.parameters()).device.type
     if factor == 1:
-        disp = run_network(model, left, right, method, device, levels)
+        disp = run_network(model, left, right, method, device, levels, progress)
     else:
         import cv2
 
         hs, ws = max(1, h // factor), max(1, w // factor)
-        small = run_network(model, _resize(left, hs, ws), _resize(right, hs, ws), method, device, levels)
+        small = run_network(model, _resize(left, hs, ws), _resize(right, hs, ws), method, device, levels, progress)
         disp = cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR) * np.float32(w / ws)
     disp = disp.astype(np.float32)
     disp[~np.isfinite(disp)] = np.nan

@@ -305,7 +305,9 @@ class RAFTStereo(nn.Module):
                                                for i in range(cfg.n_gru_layers))
         self.fnet = BasicEncoder(output_dim=256, norm_fn="instance", downsample=cfg.n_downsample)
 
-    def forward(self, left, right, iters: int | None = None):
+    def forward(self, left, right, iters: int | None = None, progress=None):
+        """Disparity of the pair after ``iters`` updates (None = :attr:`iters`); ``progress(done, iters)`` is called
+        after each update when given (the CLI's progress bar)."""
         cfg, iters = self.cfg, iters or self.iters
         n = cfg.n_gru_layers
         ctx = self.cnet(left, num_layers=n)
@@ -332,4 +334,6 @@ class RAFTStereo(nn.Module):
             x1 = x1 + delta[:, :1]  # the vertical flow is forced to 0
             if self.training or it == iters - 1:
                 preds.append(-convex_upsample(x1 - x0, mask, factor)[:, 0])
+            if progress is not None:
+                progress(it + 1, iters)
         return preds if self.training else preds[-1]
