@@ -13,7 +13,8 @@ frame, colourises it and encodes the MJPG disparity video:
   StereoSGBM with bench.methods' parameters (block 5, P1 = 8 cn 5^2, P2 = 32 cn 5^2, RGB frames), in that mode.
 
 fps = frames / wall seconds of the whole loop (decode to encode, first frame included), CPU s / frame = process
-CPU time (all threads) / frames. Accuracy: bad-2 % over the pixels with ground truth (an invalid pixel counts as
+CPU time (all threads) / frames; steady fps = the fps after the first frame (which loads the Numba kernels),
+as `match_video` reports it (main's own figure includes the first frame, so only the new tree's is compared). Accuracy: bad-2 % over the pixels with ground truth (an invalid pixel counts as
 bad), mean over the frames; ``same as main`` = share of pixels whose disparity equals main's bit for bit.
 
     python benchmarks/speed_video.py [--data ../shared/data] [--frames 16] [--repeats 3] [--base /work/base/src]
@@ -62,7 +63,8 @@ def make_videos(data: Path, folder: Path, frames: int, step: int) -> tuple[Path,
     return folder / "left.avi", folder / "right.avi", folder / "gt.npy", int(s.max_disparity)
 
 
-def _sgbm_video(left: Path, right: Path, out: Path, max_disparity: int, mode: str) -> list[np.ndarray]:
+def _sgbm_video(left: Path, right: Path, out: Path, max_disparity: int, mode: str) -> tuple[list, float]:
+    """OpenCV's loop: the disparities and the fps after the first frame."""
     import cv2
 
     from stereodepth.bench.methods import SGBM_BLOCK
@@ -74,7 +76,7 @@ def _sgbm_video(left: Path, right: Path, out: Path, max_disparity: int, mode: st
                                  P1=8 * 3 * SGBM_BLOCK ** 2, P2=32 * 3 * SGBM_BLOCK ** 2,
                                  mode={"3way": cv2.STEREO_SGBM_MODE_SGBM_3WAY, "hh": cv2.STEREO_SGBM_MODE_HH}[mode])
     writer = cv2.VideoWriter(str(out / "disparity.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 10, SIZE)
-    disps = []
+    disps, t_first = [], None
     while True:
         grabbed = [c.read() for c in caps]
         if not all(ok for ok, _ in grabbed):
@@ -84,8 +86,10 @@ def _sgbm_video(left: Path, right: Path, out: Path, max_disparity: int, mode: st
         disp = np.where(raw < 0, np.nan, raw).astype(np.float32)
         writer.write(cv2.cvtColor(colorize_disparity(disp, vmin=0.0, vmax=float(max_disparity)), cv2.COLOR_RGB2BGR))
         disps.append(disp)
+        if t_first is None:
+            t_first = time.perf_counter()
     writer.release()
-    return disps
+    return disps, (len(disps) - 1) / (time.perf_counter() - t_first)
 
 
 def worker(kind: str, left: Path, right: Path, max_disparity: int, out: Path) -> None:
@@ -97,7 +101,8 @@ def worker(kind: str, left: Path, right: Path, max_disparity: int, out: Path) ->
     c0, t0 = time.process_time(), time.perf_counter()
     info = {}
     if kind.startswith("SGBM"):
-        disps = _sgbm_video(left, right, out, max_disparity, kind.split("-")[1].lower())
+        disps, steady = _sgbm_video(left, right, out, max_disparity, kind.split("-")[1].lower())
+        info = {"fps": steady}
     else:
         info = match_video(left, right, out, max_disparity=max_disparity, preset=kind.split()[1], pfm=True)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -129,22 +134,24 @@ def run_once(kind: str, videos, max_disparity: int, base: str, folder: Path) -> 
 
 
 def table(rows: list[dict], disps: dict, gt: np.ndarray) -> str:
-    lines = ["| run | fps (median) | CPU s / frame | fps vs peer | steady fps (after frame 1) | bad-2 % (GT) "
-             "| same as main % |", "|---|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| run | fps (median) | CPU s / frame | fps vs peer | steady fps (after frame 1) | steady vs peer "
+             "| bad-2 % (GT) | same as main % |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
     fps = {k: statistics.median(r["frames"] / r["wall_s"] for r in rows if r["kind"] == k) for k in KINDS}
     cpu = {k: statistics.median(r["cpu_s"] / r["frames"] for r in rows if r["kind"] == k) for k in KINDS}
     peer = {"fast": "SGBM-3WAY", "default": "SGBM-HH"}
+    steady = {k: statistics.median([r["steady_fps"] for r in rows if r["kind"] == k] or [float("nan")])
+              for k in KINDS}
     for k in KINDS:
         preset = k.split()[-1]
         ratio = f"{fps[k] / fps[peer[preset]]:.2f} x {peer[preset]}" if preset in peer else ""
-        steady = [r["steady_fps"] for r in rows if r["kind"] == k and r["steady_fps"]]
+        steady_ratio = f"{steady[k] / steady[peer[preset]]:.2f}" if k.startswith("new") else ""
         same = ""
         if preset in peer:
             d, m = disps[k], disps[f"main {preset}"]
             same = f"{100.0 * np.mean((d == m) | (np.isnan(d) & np.isnan(m))):.3f}"
         score = np.mean([bad2(d, g) for d, g in zip(disps[k], gt)])
-        lines.append(f"| {k} | {fps[k]:.2f} | {cpu[k]:.3f} | {ratio} | "
-                     f"{statistics.median(steady) if steady else float('nan'):.2f} | {score:.2f} | {same} |")
+        lines.append(f"| {k} | {fps[k]:.2f} | {cpu[k]:.3f} | {ratio} | {steady[k]:.2f} | {steady_ratio} "
+                     f"| {score:.2f} | {same} |")
     return "\n".join(lines)
 
 
