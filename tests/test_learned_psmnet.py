@@ -147,6 +147,9 @@ def test_onednn_volume_is_the_concat_volume_in_ndhwc():
                        tgt.contiguous(memory_format=torch.channels_last), 5)
     assert vol.shape == (1, 8, 5, 3, 9) and vol.is_contiguous(memory_format=torch.channels_last_3d)
     assert torch.equal(vol, concat_volume(ref, tgt, 5))
+    wide = ndhwc_volume(ref.contiguous(memory_format=torch.channels_last),
+                        tgt.contiguous(memory_format=torch.channels_last), 12)  # more levels than the 9 columns
+    assert torch.equal(wide, concat_volume(ref, tgt, 12)) and not wide[:, :, 9:].any()
 
 
 def test_onednn_forward_equals_the_module_forward():

@@ -118,9 +118,10 @@ def ndhwc_volume(ref, target, levels: int):
     r, t = ref.permute(0, 2, 3, 1), target.permute(0, 2, 3, 1)  # (B, H, W, C) views
     vol = ref.new_empty(b, levels, h, w, 2 * c)
     for d in range(levels):
-        vol[:, d, :, :d].zero_()
-        vol[:, d, :, d:, :c] = r[:, :, d:]
-        vol[:, d, :, d:, c:] = t[:, :, :w - d]
+        vol[:, d, :, :d].zero_()  # all of level d when d >= W (more levels than columns)
+        if d < w:
+            vol[:, d, :, d:, :c] = r[:, :, d:]
+            vol[:, d, :, d:, c:] = t[:, :, :w - d]
     return vol.permute(0, 4, 1, 2, 3)
 
 
