@@ -83,6 +83,8 @@ def test_bad_videos_are_refused_before_writing(videos, tmp_path):
     small = _write(tmp_path / "small.avi", [cv2.resize(b, (W // 2, H // 2)) for _, b in pairs], (W // 2, H // 2))
     with pytest.raises(InvalidInputError, match="differ in size"):
         match_video(left, small, tmp_path / "o3", max_disparity=15)
+    with pytest.raises(InvalidInputError, match="match_threads must be >= 1"):
+        match_video(left, right, tmp_path / "o3", max_disparity=15, match_threads=0)
     assert not any((tmp_path / f"o{i}").exists() for i in (1, 2, 3))
 
 

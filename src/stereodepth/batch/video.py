@@ -192,6 +192,8 @@ def match_video(left: str | os.PathLike, right: str | os.PathLike | None, output
         raise InvalidInputError("give two videos (left and right), or one side-by-side video (sbs=True, --sbs)")
     if chunk < 1:
         raise InvalidInputError(f"chunk must be >= 1 frame, got {chunk}")
+    if match_threads is not None and match_threads < 1:
+        raise InvalidInputError(f"match_threads must be >= 1, got {match_threads}")
     out = Path(output)
     if out.exists() and not out.is_dir():
         raise InvalidInputError(f"output {out} is a file, not a folder; give a folder name")
