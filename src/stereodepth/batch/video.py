@@ -264,7 +264,7 @@ def match_video(left: str | os.PathLike, right: str | os.PathLike | None, output
                     threads = numba.get_num_threads()
                     numba.set_num_threads(min(match_threads or default_match_threads(), threads))
                     for l_img, r_img in reader.items():
-                        sink.put(pipe.run(l_img, r_img, max_disparity, min_disparity))
+                        sink.put(match_frame(pipe, l_img, r_img, max_disparity, min_disparity))  # rectified
                         if t_warm is None:
                             t_warm = time.perf_counter()
                 else:
