@@ -54,23 +54,20 @@ images of about 450 x 375; the defaults here keep the colour terms and use a sma
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
-from numba import njit, prange
 
-from ..cost.volume import check_budget
-from ..cost.bits import popcount64
 from ..cost.census import census_transform
+from ..cost.volume import check_budget
 from ..errors import InvalidInputError
-from ..images import to_gray
-from ..images import to_float, validate_disparity_range, validate_pair
-
-
+from ..images import to_float, to_gray, validate_disparity_range, validate_pair
+from . import patchmatch_kernels as kernels
 
 @dataclass
 class PatchMatchPlanes:
     """Planes d = a x + b y + c of both views (each (H, W, 3) float64, in that view's pixel coordinates) and their
-    costs m(p, f_p) ((H, W) float64)."""
+    costs m(p, f_p) ((H, W) float32)."""
 
     left: np.ndarray
     right: np.ndarray
@@ -90,195 +87,6 @@ def plane_disparity(planes: np.ndarray) -> np.ndarray:
     return (planes[:, :, 0] * x + planes[:, :, 1] * y + planes[:, :, 2]).astype(np.float32)
 
 
-@njit(cache=True, inline="always")
-def _uniform(seed, counter):
-    # splitmix64 of (seed, counter): a uniform float in [0, 1)
-    z = np.uint64(counter) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(seed) * np.uint64(0xD1B54A32D192ED03)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    z = z ^ (z >> np.uint64(31))
-    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
-@njit(cache=True, fastmath=True)
-def _gather(ref, ref_g, ref_k, y, x, radius, stride, wlut, qy, qx, qw, qc, qg, qk):
-    # the window of p in the reference view: positions, support weights, colours and gradients (reused by every
-    # plane tried at p)
-    h, w, nch = ref.shape
-    n = 0
-    for dy in range(-radius, radius + 1, stride):
-        yy = y + dy
-        if yy < 0 or yy >= h:
-            continue
-        for dx in range(-radius, radius + 1, stride):
-            xx = x + dx
-            if xx < 0 or xx >= w:
-                continue
-            dist = 0.0
-            for ch in range(nch):
-                dist += abs(ref[y, x, ch] - ref[yy, xx, ch])
-                qc[n, ch] = ref[yy, xx, ch]
-            qw[n] = wlut[min(int(dist), wlut.shape[0] - 1)]
-            qy[n], qx[n], qg[n], qk[n] = yy, xx, ref_g[yy, xx], ref_k[yy, xx]
-            n += 1
-    return n
-
-
-@njit(cache=True, fastmath=True)
-def _plane_cost(oth, oth_g, oth_k, n, qy, qx, qw, qc, qg, qk, a, b, c, sign, alpha, tau_c, tau_g, ad_weight, beta, bound):
-    w, nch = oth.shape[1], oth.shape[2]
-    total = 0.0
-    wc, wg = ad_weight * (1.0 - alpha), ad_weight * alpha
-    for i in range(n):
-        yy, xx = qy[i], qx[i]
-        xm = xx - sign * (a * xx + b * yy + c)
-        if xm < 0.0:
-            xm = 0.0
-        elif xm > w - 1:
-            xm = w - 1.0
-        x0 = int(xm)
-        f = xm - x0
-        x1 = min(x0 + 1, w - 1)
-        rho = 0.0
-        if ad_weight > 0.0:
-            col = 0.0
-            for ch in range(nch):
-                col += abs(qc[i, ch] - ((1.0 - f) * oth[yy, x0, ch] + f * oth[yy, x1, ch]))
-            g = abs(qg[i] - ((1.0 - f) * oth_g[yy, x0] + f * oth_g[yy, x1]))
-            rho = wc * min(col, tau_c) + wg * min(g, tau_g)
-        if beta > 0.0:
-            h0 = float(popcount64(qk[i] ^ oth_k[yy, x0]))
-            h1 = float(popcount64(qk[i] ^ oth_k[yy, x1]))
-            rho += beta * ((1.0 - f) * h0 + f * h1)
-        total += qw[i] * rho
-        if (i & 15) == 15 and total >= bound:  # costs only grow: this plane cannot win any more
-            return total
-    return total
-
-
-@njit(cache=True, inline="always")
-def _in_range(a, b, c, x, y, d_lo, d_hi, max_slope):
-    d = a * x + b * y + c
-    return d >= d_lo and d <= d_hi and abs(a) <= max_slope and abs(b) <= max_slope
-
-
-@njit(cache=True, parallel=True)
-def _init(planes, cost, ref, ref_g, ref_k, oth, oth_g, oth_k, d_lo, d_hi, max_slope, sign, radius, stride, wlut, alpha, tau_c, tau_g, ad_weight, beta, seed,
-          view):
-    h, w = cost.shape
-    side = (2 * radius) // stride + 1
-    nch = ref.shape[2]
-    for y in prange(h):
-        qy, qx = np.empty(side * side, np.int64), np.empty(side * side, np.int64)
-        qw, qg, qc = np.empty(side * side), np.empty(side * side), np.empty((side * side, nch))
-        qk = np.empty(side * side, np.uint64)
-        for x in range(w):
-            base = ((y * w + x) * 2 + view) * 4
-            z0 = d_lo + (d_hi - d_lo) * _uniform(seed, base)
-            # a random unit normal, uniform on the cap of the sphere whose slopes stay under max_slope
-            min_nz = 1.0 / np.sqrt(1.0 + 2.0 * max_slope * max_slope)
-            nz = min_nz + (1.0 - min_nz) * _uniform(seed, base + 1)
-            phi = 2.0 * np.pi * _uniform(seed, base + 2)
-            r = np.sqrt(max(0.0, 1.0 - nz * nz))
-            nx, ny = r * np.cos(phi), r * np.sin(phi)
-            a = max(-max_slope, min(max_slope, -nx / nz))
-            b = max(-max_slope, min(max_slope, -ny / nz))
-            c = z0 - a * x - b * y
-            planes[y, x, 0], planes[y, x, 1], planes[y, x, 2] = a, b, c
-            n = _gather(ref, ref_g, ref_k, y, x, radius, stride, wlut, qy, qx, qw, qc, qg, qk)
-            cost[y, x] = _plane_cost(oth, oth_g, oth_k, n, qy, qx, qw, qc, qg, qk, a, b, c, sign, alpha, tau_c, tau_g, ad_weight, beta, np.inf)
-
-
-@njit(cache=True, parallel=True)
-def _sweep(planes, cost, ref, ref_g, ref_k, oth, oth_g, oth_k, d_lo, d_hi, max_slope, sign, radius, stride, wlut, alpha, tau_c, tau_g, ad_weight, beta,
-           along_rows, reverse):
-    # one directional propagation sweep: each pixel tries its predecessor's (already updated) plane; rows (or
-    # columns) are independent, so they run in parallel
-    h, w = cost.shape
-    side = (2 * radius) // stride + 1
-    nch = ref.shape[2]
-    n_lines, length = (h, w) if along_rows else (w, h)
-    step = -1 if reverse else 1
-    for line in prange(n_lines):
-        qy, qx = np.empty(side * side, np.int64), np.empty(side * side, np.int64)
-        qw, qg, qc = np.empty(side * side), np.empty(side * side), np.empty((side * side, nch))
-        qk = np.empty(side * side, np.uint64)
-        li = np.int64(line)
-        for i in range(1, length):
-            j = np.int64(length - 1 - i if reverse else i)
-            if along_rows:
-                y, x, py, px = li, j, li, j - step
-            else:
-                y, x, py, px = j, li, j - step, li
-            a, b, c = planes[py, px, 0], planes[py, px, 1], planes[py, px, 2]
-            if a == planes[y, x, 0] and b == planes[y, x, 1] and c == planes[y, x, 2]:
-                continue  # already this pixel's plane (common once a region has converged)
-            if not _in_range(a, b, c, x, y, d_lo, d_hi, max_slope):
-                continue
-            n = _gather(ref, ref_g, ref_k, y, x, radius, stride, wlut, qy, qx, qw, qc, qg, qk)
-            m = _plane_cost(oth, oth_g, oth_k, n, qy, qx, qw, qc, qg, qk, a, b, c, sign, alpha, tau_c, tau_g, ad_weight, beta, cost[y, x])
-            if m < cost[y, x]:
-                cost[y, x] = m
-                planes[y, x, 0], planes[y, x, 1], planes[y, x, 2] = a, b, c
-
-
-@njit(cache=True, parallel=True)
-def _refine(planes, cost, other_planes, ref, ref_g, ref_k, oth, oth_g, oth_k, d_lo, d_hi, max_slope, sign, radius,
-            stride, wlut, alpha, tau_c, tau_g, ad_weight, beta, seed, view, iteration, min_dz):
-    # view propagation and plane refinement; every pixel reads only its own plane and the other view's planes
-    h, w = cost.shape
-    side = (2 * radius) // stride + 1
-    nch = ref.shape[2]
-    for y in prange(h):
-        qy, qx = np.empty(side * side, np.int64), np.empty(side * side, np.int64)
-        qw, qg, qc = np.empty(side * side), np.empty(side * side), np.empty((side * side, nch))
-        qk = np.empty(side * side, np.uint64)
-        for x in range(w):
-            n = _gather(ref, ref_g, ref_k, y, x, radius, stride, wlut, qy, qx, qw, qc, qg, qk)
-            best = cost[y, x]
-            ba, bb, bc = planes[y, x, 0], planes[y, x, 1], planes[y, x, 2]
-            # view propagation: the other view's pixel that p's disparity points to
-            d = ba * x + bb * y + bc
-            xo = int(np.floor(x - sign * d + 0.5))
-            if 0 <= xo < w:
-                oa, ob, oc = other_planes[y, xo, 0], other_planes[y, xo, 1], other_planes[y, xo, 2]
-                den = 1.0 + sign * oa  # this view's x = x_o + sign d
-                if abs(den) > 1e-6:
-                    a, b, c = oa / den, ob / den, oc / den
-                    if _in_range(a, b, c, x, y, d_lo, d_hi, max_slope):
-                        m = _plane_cost(oth, oth_g, oth_k, n, qy, qx, qw, qc, qg, qk, a, b, c, sign, alpha, tau_c, tau_g, ad_weight, beta, best)
-                        if m < best:
-                            best, ba, bb, bc = m, a, b, c
-            # plane refinement: random perturbations of shrinking size
-            dz = 0.5 * (d_hi - d_lo)
-            dn = 1.0
-            base = ((((y * w + x) * 2 + view) * 64 + iteration) * 64 + 1) * 4 * 64
-            draw = 0
-            while dz >= min_dz:
-                z0 = ba * x + bb * y + bc
-                norm = np.sqrt(ba * ba + bb * bb + 1.0)
-                nx, ny, nz = -ba / norm, -bb / norm, 1.0 / norm
-                z1 = z0 + dz * (2.0 * _uniform(seed, base + draw) - 1.0)
-                nx += dn * (2.0 * _uniform(seed, base + draw + 1) - 1.0)
-                ny += dn * (2.0 * _uniform(seed, base + draw + 2) - 1.0)
-                nz += dn * (2.0 * _uniform(seed, base + draw + 3) - 1.0)
-                draw += 4
-                dz *= 0.5
-                dn *= 0.5
-                nn = np.sqrt(nx * nx + ny * ny + nz * nz)
-                if nz < 1e-9 * nn or z1 < d_lo or z1 > d_hi:
-                    continue
-                a, b = -nx / nz, -ny / nz
-                if abs(a) > max_slope or abs(b) > max_slope:
-                    continue
-                c = z1 - a * x - b * y
-                m = _plane_cost(oth, oth_g, oth_k, n, qy, qx, qw, qc, qg, qk, a, b, c, sign, alpha, tau_c, tau_g, ad_weight, beta, best)
-                if m < best:
-                    best, ba, bb, bc = m, a, b, c
-            planes[y, x, 0], planes[y, x, 1], planes[y, x, 2] = ba, bb, bc
-            cost[y, x] = best
-
-
 def _gradient_x(image: np.ndarray) -> np.ndarray:
     gray = to_gray(image, weights="mean")
     g = np.zeros_like(gray, dtype=np.float32)
@@ -292,13 +100,13 @@ def float_channels(image: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(f[:, :, None] if f.ndim == 2 else f)
 
 
-def weight_table(gamma: float, n_channels: int) -> np.ndarray:
-    """exp(-k / gamma) for the integer L1 colour distances k = 0 .. 255 * n_channels (float64)."""
-    return np.exp(-np.arange(255 * n_channels + 1, dtype=np.float64) / float(gamma))
+def weight_table(gamma: float) -> np.ndarray:
+    """float32 exp(-k / gamma) for the support distances k = 0 .. 255 (see :func:`kernels.support_distances`)."""
+    return np.exp(-np.arange(256, dtype=np.float64) / float(gamma)).astype(np.float32)
 
 
 def _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
-                  census_weight):
+                  census_weight, refine_decay):
     for name, v in (("radius", radius), ("stride", stride), ("iterations", iterations)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if name != "iterations" else 0):
             raise InvalidInputError(f"patchmatch {name} must be an integer >= {1 if name != 'iterations' else 0}, "
@@ -310,6 +118,8 @@ def _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_grad
         raise InvalidInputError(f"patchmatch alpha must be in [0, 1], got {alpha!r}")
     if not max_slope > 0:
         raise InvalidInputError(f"patchmatch max_slope must be > 0 (px of disparity per px), got {max_slope!r}")
+    if not 0 < refine_decay <= 1:
+        raise InvalidInputError(f"patchmatch refine_decay must be in (0, 1], got {refine_decay!r}")
     if not (ad_weight >= 0 and census_weight >= 0 and ad_weight + census_weight > 0):
         raise InvalidInputError(f"patchmatch ad_weight and census_weight must be >= 0 and not both 0, got "
                                 f"{ad_weight!r} and {census_weight!r}")
@@ -317,9 +127,11 @@ def _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_grad
 
 def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, min_disparity: int = 0, *,
                       radius: int = 10, stride: int = 2, iterations: int = 2, gamma: float = 10.0,
-                      alpha: float = 0.9, tau_colour: float = 10.0, tau_gradient: float = 2.0, max_slope: float = 0.6, ad_weight: float = 1.0, census_weight: float = 0.1,
-                      census_window: tuple[int, int] = (9, 7), seed: int = 0,
-                      memory_budget: int | None = None) -> PatchMatchPlanes:
+                      alpha: float = 0.9, tau_colour: float = 10.0, tau_gradient: float = 2.0,
+                      max_slope: float = 0.6, ad_weight: float = 1.0, census_weight: float = 0.1,
+                      census_window: tuple[int, int] = (9, 7), refine_decay: float = 1.0, seed: int = 0,
+                      memory_budget: int | None = None,
+                      progress: Callable[[int, int], None] | None = None) -> PatchMatchPlanes:
     """Slanted planes of both views of a rectified pair by PatchMatch Stereo (see the module docstring).
 
     Args:
@@ -331,42 +143,51 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
         gamma: colour scale of the adaptive support weights (8-bit L1 units); default 10.
         alpha: weight of the gradient term against the colour term; default 0.9.
         tau_colour, tau_gradient: truncations of the colour (L1 over channels) and gradient differences; 10 and 2.
+        refine_decay: iteration i's refinement starts at ``refine_decay ** i`` times the paper's first
+            perturbation ((d_max - d_min) / 2 in disparity, 1 in the normal): 1 (default) is the paper's; below 1
+            later iterations skip the coarse draws that rarely win once the planes have converged.
         seed: seed of the random initialisation and refinement.
         memory_budget: bytes (default: the package's budget).
+        progress: called as ``progress(done, total)`` after each pass over a view (``total = 2 (1 + iterations)``).
     """
     validate_pair(left, right)
     max_disparity, min_disparity = validate_disparity_range(max_disparity, min_disparity, left.shape[1])
     _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
-                  census_weight)
+                  census_weight, refine_decay)
     h, w = left.shape[:2]
     n_ch = 1 if left.ndim == 2 else min(left.shape[2], 3)
-    check_budget(h, w, 1, 2 * (4 * n_ch + 12) + 2 * 32, 1.0, memory_budget, "PatchMatch planes and images")
-    views = [float_channels(left), float_channels(right)]
-    grads = [_gradient_x(v) for v in views]
+    samples = ((2 * radius) // stride + 1) ** 2
+    check_budget(h, w, 1, 2 * (4 * n_ch + 8 + samples) + 2 * 28, 1.0, memory_budget, "PatchMatch planes and images")
+    images = [float_channels(left), float_channels(right)]
     if census_weight > 0:
         codes = [census_transform(to_gray(to_float(im)), tuple(census_window)) for im in (left, right)]
     else:
         codes = [np.zeros((h, w), np.uint64)] * 2
-    wlut = weight_table(gamma, views[0].shape[2])
-    lo, hi, slope = float(min_disparity), float(max_disparity), float(max_slope)
+    views = [kernels.ViewArrays(images[v], _gradient_x(images[v]), codes[v],
+                                kernels.support_distances(images[v], radius, stride), (1.0, -1.0)[v], v)
+             for v in range(2)]
+    lut = weight_table(gamma)
+    prm = kernels.KernelParams(float(min_disparity), float(max_disparity), float(max_slope), int(radius), int(stride),
+                               float(alpha), float(tau_colour), float(tau_gradient), float(ad_weight),
+                               float(census_weight), int(seed) & 0x7FFFFFFF, 0.1, 1.0)
     planes = [np.empty((h, w, 3), np.float64) for _ in range(2)]
-    costs = [np.empty((h, w), np.float64) for _ in range(2)]
-    signs = (1.0, -1.0)
-    args = (radius, stride, wlut, float(alpha), float(tau_colour), float(tau_gradient), float(ad_weight),
-            float(census_weight),
-            int(seed) & 0x7FFFFFFF)
+    costs = [np.empty((h, w), np.float32) for _ in range(2)]
+    done, total = 0, 2 * (1 + iterations)
     for v in range(2):
-        _init(planes[v], costs[v], views[v], grads[v], codes[v], views[1 - v], grads[1 - v], codes[1 - v], lo, hi, slope,
-              signs[v], *args, v)
-    geo = args[:-1]
+        kernels.init_planes(planes[v], costs[v], views[v], views[1 - v], prm, lut)
+        done += 1
+        if progress is not None:
+            progress(done, total)
     for it in range(iterations):
         back = it % 2 == 1  # the paper alternates the scan order
+        step = prm._replace(refine_start=float(refine_decay) ** it)
         for v in range(2):
-            data = (planes[v], costs[v], views[v], grads[v], codes[v], views[1 - v], grads[1 - v], codes[1 - v], lo, hi,
-                    slope, signs[v])
             for along_rows, reverse in ((True, back), (False, back), (True, not back), (False, not back)):
-                _sweep(*data, *geo, along_rows, reverse)
-            _refine(planes[v], costs[v], planes[1 - v], *data[2:], *args, v, it, 0.1)
+                kernels.sweep(planes[v], costs[v], views[v], views[1 - v], step, lut, along_rows, reverse)
+            kernels.refine_planes(planes[v], costs[v], planes[1 - v], views[v], views[1 - v], step, lut, it)
+            done += 1
+            if progress is not None:
+                progress(done, total)
     return PatchMatchPlanes(planes[0], planes[1], costs[0], costs[1])
 
 

@@ -1,0 +1,255 @@
+"""Numba kernels of PatchMatch Stereo (:mod:`stereodepth.optimize.patchmatch_stereo`): the cost of one plane at one
+pixel and the passes over a view (random initialisation, directional propagation sweeps, view propagation with
+plane refinement).
+
+Parameters travel as typed named tuples instead of long positional lists: :class:`KernelParams` holds the scalars
+of a run, :class:`ViewArrays` one view's arrays (image, x gradient, census codes, support distances) and its sign.
+
+The cost of plane f = (a, b, c) at p sums, over the window samples q (every ``stride``-th pixel of radius
+``radius``, those inside the image),
+
+    m(p, f) = sum_q w(p, q) rho(q, x_q - s (a x_q + b y_q + c)),    w(p, q) = exp(-min(||I_p - I_q||_1, 255) / gamma),
+
+one window row at a time. The support distances are computed once per view (:func:`support_distances`, uint8 per
+window sample: distances beyond 255 8-bit units count as 255, a weight under exp(-255 / gamma)), so a tested plane
+costs only the match side: in a window row y_q the match x' = (1 - s a) x_q - s (b y_q + c) is linear in x_q, and
+the row's samples are contiguous loads of the reference view. Sums are float32, and a plane stops being summed at
+the first row where its partial sum reaches the best cost so far (costs only grow).
+
+This is the one-source case of a plane-induced homography (a rectified pair maps x to x - d with d affine in x and
+y): a multi-view cost can take the same per-window support distances and row loop with a homography per source.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from ..cost.bits import popcount64
+
+
+class KernelParams(NamedTuple):
+    """The scalars of one PatchMatch run (see :func:`stereodepth.optimize.patchmatch_stereo.patchmatch_planes`)."""
+
+    d_lo: float
+    d_hi: float
+    max_slope: float
+    radius: int
+    stride: int
+    alpha: float
+    tau_colour: float
+    tau_gradient: float
+    ad_weight: float
+    census_weight: float
+    seed: int
+    min_dz: float
+    refine_start: float  # the first perturbation of the disparity, as a fraction of (d_hi - d_lo) / 2
+
+
+class ViewArrays(NamedTuple):
+    """One view: float32 (H, W, C) image, float32 (H, W) x gradient, uint64 (H, W) census codes, uint8 (H, W, S)
+    support distances (S window samples), its sign s (+1 left, -1 right) and index (0 left, 1 right)."""
+
+    image: np.ndarray
+    grad: np.ndarray
+    codes: np.ndarray
+    support: np.ndarray
+    sign: float
+    index: int
+
+
+@njit(cache=True, inline="always")
+def uniform(seed, counter):
+    """splitmix64 of (seed, counter): a uniform float in [0, 1)."""
+    z = np.uint64(counter) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(seed) * np.uint64(0xD1B54A32D192ED03)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True, parallel=True)
+def support_distances(image, radius, stride):
+    """uint8 (H, W, S): min(int(||I_p - I_q||_1), 255) for the S = side^2 window samples q of every pixel p (row
+    by row; 255 where q leaves the image, never read)."""
+    h, w, nch = image.shape
+    side = (2 * radius) // stride + 1
+    out = np.full((h, w, side * side), 255, np.uint8)
+    for y in prange(h):
+        for x in range(w):
+            for iy in range(side):
+                yy = y - radius + iy * stride
+                if yy < 0 or yy >= h:
+                    continue
+                for ix in range(side):
+                    xx = x - radius + ix * stride
+                    if xx < 0 or xx >= w:
+                        continue
+                    dist = np.float32(0.0)
+                    for ch in range(nch):
+                        dist += abs(image[y, x, ch] - image[yy, xx, ch])
+                    out[y, x, iy * side + ix] = min(int(dist), 255)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _first_last(p, n, radius, stride):
+    # indices of the first and last window samples p - radius + i * stride inside [0, n)
+    i0 = 0 if p >= radius else (radius - p + stride - 1) // stride
+    i1 = (2 * radius) // stride
+    if p - radius + i1 * stride > n - 1:
+        i1 = (n - 1 - p + radius) // stride
+    return i0, i1
+
+
+@njit(cache=True, fastmath=True)
+def plane_cost(ref, oth, prm, lut, y, x, a, b, c, bound):
+    """m(p, f) of the module docstring (float32), or a partial sum >= ``bound`` once the plane cannot win."""
+    h, w = ref.codes.shape
+    r, s = prm.radius, prm.stride
+    side = (2 * r) // s + 1
+    iy0, iy1 = _first_last(y, h, r, s)
+    ix0, ix1 = _first_last(x, w, r, s)
+    sign = ref.sign
+    k = np.float32(1.0 - sign * a)
+    wmax = np.float32(w - 1)
+    beta = np.float32(prm.census_weight)
+    wc = np.float32(prm.ad_weight * (1.0 - prm.alpha))
+    wg = np.float32(prm.ad_weight * prm.alpha)
+    tau_c, tau_g = np.float32(prm.tau_colour), np.float32(prm.tau_gradient)
+    nch = ref.image.shape[2]
+    sup = ref.support[y, x]
+    total = np.float32(0.0)
+    for iy in range(iy0, iy1 + 1):
+        yy = y - r + iy * s
+        off = np.float32(-sign * (b * yy + c))
+        rk, ok = ref.codes[yy], oth.codes[yy]
+        row = np.float32(0.0)
+        for ix in range(ix0, ix1 + 1):
+            xx = x - r + ix * s
+            xm = min(max(k * np.float32(xx) + off, np.float32(0.0)), wmax)
+            x0 = int(xm)
+            f = xm - np.float32(x0)
+            x1 = min(x0 + 1, w - 1)
+            rho = np.float32(0.0)
+            if beta > 0:
+                h0 = np.float32(popcount64(rk[xx] ^ ok[x0]))
+                h1 = np.float32(popcount64(rk[xx] ^ ok[x1]))
+                rho = beta * (h0 + f * (h1 - h0))
+            if wc + wg > 0:
+                col = np.float32(0.0)
+                for ch in range(nch):
+                    v0, v1 = oth.image[yy, x0, ch], oth.image[yy, x1, ch]
+                    col += abs(ref.image[yy, xx, ch] - (v0 + f * (v1 - v0)))
+                g0, g1 = oth.grad[yy, x0], oth.grad[yy, x1]
+                g = abs(ref.grad[yy, xx] - (g0 + f * (g1 - g0)))
+                rho += wc * min(col, tau_c) + wg * min(g, tau_g)
+            row += lut[sup[iy * side + ix]] * rho
+        total += row
+        if total >= bound:  # costs only grow: this plane cannot win any more
+            return total
+    return total
+
+
+@njit(cache=True, inline="always")
+def _in_range(a, b, c, x, y, prm):
+    d = a * x + b * y + c
+    return d >= prm.d_lo and d <= prm.d_hi and abs(a) <= prm.max_slope and abs(b) <= prm.max_slope
+
+
+@njit(cache=True, parallel=True)
+def init_planes(planes, cost, ref, oth, prm, lut):
+    """Random planes (a disparity uniform in the range, a random unit normal within ``max_slope``) and their costs."""
+    h, w = cost.shape
+    min_nz = 1.0 / np.sqrt(1.0 + 2.0 * prm.max_slope * prm.max_slope)
+    for y in prange(h):
+        for x in range(w):
+            base = ((y * w + x) * 2 + ref.index) * 4
+            z0 = prm.d_lo + (prm.d_hi - prm.d_lo) * uniform(prm.seed, base)
+            nz = min_nz + (1.0 - min_nz) * uniform(prm.seed, base + 1)  # uniform on the cap of allowed normals
+            phi = 2.0 * np.pi * uniform(prm.seed, base + 2)
+            r = np.sqrt(max(0.0, 1.0 - nz * nz))
+            a = max(-prm.max_slope, min(prm.max_slope, -r * np.cos(phi) / nz))
+            b = max(-prm.max_slope, min(prm.max_slope, -r * np.sin(phi) / nz))
+            c = z0 - a * x - b * y
+            planes[y, x, 0], planes[y, x, 1], planes[y, x, 2] = a, b, c
+            cost[y, x] = plane_cost(ref, oth, prm, lut, y, x, a, b, c, np.float32(np.inf))
+
+
+@njit(cache=True, parallel=True)
+def sweep(planes, cost, ref, oth, prm, lut, along_rows, reverse):
+    """One directional propagation sweep: each pixel tries its predecessor's (already updated) plane; rows (or
+    columns) are independent, so they run in parallel."""
+    h, w = cost.shape
+    n_lines, length = (h, w) if along_rows else (w, h)
+    step = -1 if reverse else 1
+    for line in prange(n_lines):
+        li = np.int64(line)
+        for i in range(1, length):
+            j = np.int64(length - 1 - i if reverse else i)
+            if along_rows:
+                y, x, py, px = li, j, li, j - step
+            else:
+                y, x, py, px = j, li, j - step, li
+            a, b, c = planes[py, px, 0], planes[py, px, 1], planes[py, px, 2]
+            if a == planes[y, x, 0] and b == planes[y, x, 1] and c == planes[y, x, 2]:
+                continue  # already this pixel's plane (common once a region has converged)
+            if not _in_range(a, b, c, x, y, prm):
+                continue
+            m = plane_cost(ref, oth, prm, lut, y, x, a, b, c, cost[y, x])
+            if m < cost[y, x]:
+                cost[y, x] = m
+                planes[y, x, 0], planes[y, x, 1], planes[y, x, 2] = a, b, c
+
+
+@njit(cache=True, parallel=True)
+def refine_planes(planes, cost, other_planes, ref, oth, prm, lut, iteration):
+    """View propagation and plane refinement; every pixel reads only its own plane and the other view's planes."""
+    h, w = cost.shape
+    sign = ref.sign
+    for y in prange(h):
+        for x in range(w):
+            best = cost[y, x]
+            ba, bb, bc = planes[y, x, 0], planes[y, x, 1], planes[y, x, 2]
+            # view propagation: the other view's pixel that p's disparity points to
+            d = ba * x + bb * y + bc
+            xo = int(np.floor(x - sign * d + 0.5))
+            if 0 <= xo < w:
+                oa, ob, oc = other_planes[y, xo, 0], other_planes[y, xo, 1], other_planes[y, xo, 2]
+                den = 1.0 + sign * oa  # this view's x = x_o + sign d
+                if abs(den) > 1e-6:
+                    a, b, c = oa / den, ob / den, oc / den
+                    if _in_range(a, b, c, x, y, prm):
+                        m = plane_cost(ref, oth, prm, lut, y, x, a, b, c, best)
+                        if m < best:
+                            best, ba, bb, bc = m, a, b, c
+            # plane refinement: random perturbations of shrinking size
+            dz = prm.refine_start * 0.5 * (prm.d_hi - prm.d_lo)
+            dn = prm.refine_start
+            base = ((((y * w + x) * 2 + ref.index) * 64 + iteration) * 64 + 1) * 4 * 64
+            draw = 0
+            while dz >= prm.min_dz:
+                z0 = ba * x + bb * y + bc
+                norm = np.sqrt(ba * ba + bb * bb + 1.0)
+                nx, ny, nz = -ba / norm, -bb / norm, 1.0 / norm
+                z1 = z0 + dz * (2.0 * uniform(prm.seed, base + draw) - 1.0)
+                nx += dn * (2.0 * uniform(prm.seed, base + draw + 1) - 1.0)
+                ny += dn * (2.0 * uniform(prm.seed, base + draw + 2) - 1.0)
+                nz += dn * (2.0 * uniform(prm.seed, base + draw + 3) - 1.0)
+                draw += 4
+                dz *= 0.5
+                dn *= 0.5
+                nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+                if nz < 1e-9 * nn or z1 < prm.d_lo or z1 > prm.d_hi:
+                    continue
+                a, b = -nx / nz, -ny / nz
+                if abs(a) > prm.max_slope or abs(b) > prm.max_slope:
+                    continue
+                c = z1 - a * x - b * y
+                m = plane_cost(ref, oth, prm, lut, y, x, a, b, c, best)
+                if m < best:
+                    best, ba, bb, bc = m, a, b, c
+            planes[y, x, 0], planes[y, x, 1], planes[y, x, 2] = ba, bb, bc
+            cost[y, x] = best
