@@ -38,7 +38,7 @@ from __future__ import annotations
 import copy
 import os
 from dataclasses import dataclass, field, fields
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Callable, Literal
 
 import numpy as np
 
@@ -172,7 +172,8 @@ class Pipeline:
 
     def run(self, left: np.ndarray, right: np.ndarray, max_disparity: int, min_disparity: int = 0, *,
             dense: bool = False, bit_depth: int | None = None, value_range: tuple[float, float] | None = None,
-            memory_budget: int | None = None, tiling: bool = True) -> np.ndarray:
+            memory_budget: int | None = None, tiling: bool = True,
+            progress: Callable[[int, int], None] | None = None) -> np.ndarray:
         """Disparity of the left view, float32 (H, W), NaN where invalid (none with ``dense=True``).
 
         Parameters:
@@ -191,6 +192,8 @@ class Pipeline:
                 one tile fits) a MemoryBudgetError gives the estimate and the options that fit.
             tiling: True (default): past the budget (given or the 4 GiB default), match in tiles; False: refuse
                 with the estimate instead.
+            progress: called as ``progress(done, total)`` during a long optimizer (PatchMatch: after each pass
+                over a view); the CLI's progress bar listens here. Default None.
         """
         if bit_depth is None and value_range is None:
             bit_depth, value_range = self.bit_depth, self.value_range
@@ -199,14 +202,15 @@ class Pipeline:
         budget = self._budget(memory_budget)
         if self.downscale > 1:
             return self._run_downscaled(left, right, max_disparity, min_disparity, dense, bit_depth, value_range,
-                                        budget, tiling)
+                                        budget, tiling, progress)
         from .cost.colour_space import COLOUR_SPACES
         from .cost.out_of_view import neutral_out_of_view
 
         pair_optimizer = registry.optimizers[self.optimizer.method]
         if getattr(pair_optimizer.load(), "takes_pair", False):
             left, right = prepare_pair(left, right, bit_depth=bit_depth, value_range=value_range)
-            return self._run_on_pair(pair_optimizer, left, right, max_disparity, min_disparity, dense, budget)
+            return self._run_on_pair(pair_optimizer, left, right, max_disparity, min_disparity, dense, budget,
+                                     progress)
         h, w = left.shape[:2]
         n_disp = max_disparity - min_disparity + 1
         if h * w * n_disp * self.bytes_per_cell(n_disp) > budget and tiling:
@@ -255,7 +259,8 @@ class Pipeline:
             return fill_background(fused) if dense and np.isnan(fused).any() else fused
         return self.refinement.apply(solution, dense=dense)
 
-    def _run_on_pair(self, optimizer, left, right, max_disparity, min_disparity, dense, budget) -> np.ndarray:
+    def _run_on_pair(self, optimizer, left, right, max_disparity, min_disparity, dense, budget,
+                     progress=None) -> np.ndarray:
         """PatchMatch Stereo (preset slanted) tests continuous slanted planes on the prepared pair itself, with no
         cost volume; its post-processing is a refinement step (:mod:`stereodepth.refine.patchmatch_refinement`),
         and the fallback disparity a second pipeline's output, computed here when the stage names one."""
@@ -267,7 +272,7 @@ class Pipeline:
         fallback_preset = post.pop("fallback_preset", None)
         check_refinement(post.get("segment_scale"))
         _check_fallback_preset(fallback_preset)
-        planes = optimizer.load()(None, left, right, max_disparity, min_disparity, **params)
+        planes = optimizer.load()(None, left, right, max_disparity, min_disparity, progress=progress, **params)
         fallback = None
         if fallback_preset is not None and dense:
             fallback = match(left, right, max_disparity, min_disparity, preset=fallback_preset,
@@ -297,7 +302,7 @@ class Pipeline:
         return kwargs
 
     def _run_downscaled(self, left, right, max_disparity, min_disparity, dense, bit_depth, value_range, budget,
-                        tiling=True):
+                        tiling=True, progress=None):
         # Match the pair shrunk by f (area averaging) over the range divided by f, then bring the disparities back:
         # d = f * d_small, upsampled nearest-neighbour (holes stay holes, and a dense map differs from the sparse
         # one only in the holes).
@@ -321,7 +326,7 @@ class Pipeline:
         inner = copy.deepcopy(self)
         inner.downscale = 1
         disp = inner.run(small_l, small_r, hi, lo, dense=dense, bit_depth=bit_depth, value_range=value_range,
-                         memory_budget=budget, tiling=tiling)
+                         memory_budget=budget, tiling=tiling, progress=progress)
         up = cv2.resize(disp, (w, h), interpolation=cv2.INTER_NEAREST) * np.float32(f)
         return np.clip(up, min_disparity, max_disparity).astype(np.float32)
 

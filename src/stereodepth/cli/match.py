@@ -154,7 +154,7 @@ def match_command(
             preset, config, None, None, None).refinement.left_right_check:
         console.print(f"note: optimizer {optimizer} returns no cost volume: the left-right check and the "
                       "uniqueness ratio are off", highlight=False, soft_wrap=True)
-    with progress_bar(f"matching ({method if network else (config or preset)})"):
+    with progress_bar(f"matching ({method if network else (config or preset)})") as bar:
         t0 = time.perf_counter()
         if network:
             from ..learned.network_method import match_network
@@ -163,7 +163,8 @@ def match_command(
                                  model=model)
         else:
             disp = pipe.run(left_img, right_img, max_disparity, min_disparity, dense=dense, bit_depth=bit_depth,
-                            memory_budget=budget, tiling=tiling)
+                            memory_budget=budget, tiling=tiling,
+                            progress=lambda done, total: bar.update(completed=done, total=total))
         elapsed = time.perf_counter() - t0
     restore_imports()
     with staged_outputs() as stage:  # every output appears at the end, or none (a failing --cloud keeps no -o)

@@ -46,6 +46,7 @@ class KernelParams(NamedTuple):
     seed: int
     min_dz: float
     refine_start: float  # the first perturbation of the disparity, as a fraction of (d_hi - d_lo) / 2
+    subsample: int  # sum every subsample-th window row and column of the stride grid (1: the whole window)
 
 
 class ViewArrays(NamedTuple):
@@ -104,6 +105,22 @@ def _first_last(p, n, radius, stride):
     return i0, i1
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _census_row(rk, ok, sup, lut, xs, i0, i1, sub, s, side_off, k, off, wmax, w):
+    # sum over one window row of w(p, q) * Hamming(census_q, census_x') interpolated between the two columns
+    row = np.float32(0.0)
+    for i in range(i0, i1 + 1, sub):
+        xx = xs + i * s
+        xm = min(max(k * np.float32(xx) + off, np.float32(0.0)), wmax)
+        x0 = np.int64(xm)
+        f = xm - np.float32(x0)
+        x1 = min(x0 + 1, w - 1)
+        h0 = np.int64(popcount64(rk[xx] ^ ok[x0]))  # signed: one instruction to float, uint64 is several
+        h1 = np.int64(popcount64(rk[xx] ^ ok[x1]))
+        row += lut[sup[side_off + i]] * (np.float32(h0) + f * np.float32(h1 - h0))
+    return row
+
+
 @njit(cache=True, fastmath=True)
 def plane_cost(ref, oth, prm, lut, y, x, a, b, c, bound):
     """m(p, f) of the module docstring (float32), or a partial sum >= ``bound`` once the plane cannot win."""
@@ -112,6 +129,8 @@ def plane_cost(ref, oth, prm, lut, y, x, a, b, c, bound):
     side = (2 * r) // s + 1
     iy0, iy1 = _first_last(y, h, r, s)
     ix0, ix1 = _first_last(x, w, r, s)
+    sub = prm.subsample
+    iy0, ix0 = (iy0 + sub - 1) // sub * sub, (ix0 + sub - 1) // sub * sub  # the same grid at every pixel
     sign = ref.sign
     k = np.float32(1.0 - sign * a)
     wmax = np.float32(w - 1)
@@ -122,23 +141,25 @@ def plane_cost(ref, oth, prm, lut, y, x, a, b, c, bound):
     nch = ref.image.shape[2]
     sup = ref.support[y, x]
     total = np.float32(0.0)
-    for iy in range(iy0, iy1 + 1):
+    for iy in range(iy0, iy1 + 1, sub):
         yy = y - r + iy * s
         off = np.float32(-sign * (b * yy + c))
-        rk, ok = ref.codes[yy], oth.codes[yy]
-        row = np.float32(0.0)
-        for ix in range(ix0, ix1 + 1):
-            xx = x - r + ix * s
-            xm = min(max(k * np.float32(xx) + off, np.float32(0.0)), wmax)
-            x0 = int(xm)
-            f = xm - np.float32(x0)
-            x1 = min(x0 + 1, w - 1)
-            rho = np.float32(0.0)
-            if beta > 0:
-                h0 = np.float32(popcount64(rk[xx] ^ ok[x0]))
-                h1 = np.float32(popcount64(rk[xx] ^ ok[x1]))
-                rho = beta * (h0 + f * (h1 - h0))
-            if wc + wg > 0:
+        if wc + wg == 0:  # census alone (the slanted preset)
+            total += beta * _census_row(ref.codes[yy], oth.codes[yy], sup, lut, x - r, ix0, ix1, sub, s,
+                                        iy * side, k, off, wmax, w)
+        else:
+            rk, ok = ref.codes[yy], oth.codes[yy]
+            for ix in range(ix0, ix1 + 1, sub):
+                xx = x - r + ix * s
+                xm = min(max(k * np.float32(xx) + off, np.float32(0.0)), wmax)
+                x0 = np.int64(xm)
+                f = xm - np.float32(x0)
+                x1 = min(x0 + 1, w - 1)
+                rho = np.float32(0.0)
+                if beta > 0:
+                    h0 = np.int64(popcount64(rk[xx] ^ ok[x0]))
+                    h1 = np.int64(popcount64(rk[xx] ^ ok[x1]))
+                    rho = beta * (np.float32(h0) + f * np.float32(h1 - h0))
                 col = np.float32(0.0)
                 for ch in range(nch):
                     v0, v1 = oth.image[yy, x0, ch], oth.image[yy, x1, ch]
@@ -146,8 +167,7 @@ def plane_cost(ref, oth, prm, lut, y, x, a, b, c, bound):
                 g0, g1 = oth.grad[yy, x0], oth.grad[yy, x1]
                 g = abs(ref.grad[yy, xx] - (g0 + f * (g1 - g0)))
                 rho += wc * min(col, tau_c) + wg * min(g, tau_g)
-            row += lut[sup[iy * side + ix]] * rho
-        total += row
+                total += lut[sup[iy * side + ix]] * rho
         if total >= bound:  # costs only grow: this plane cannot win any more
             return total
     return total
@@ -179,12 +199,27 @@ def init_planes(planes, cost, ref, oth, prm, lut):
 
 
 @njit(cache=True, parallel=True)
-def sweep(planes, cost, ref, oth, prm, lut, along_rows, reverse):
+def score_planes(planes, cost, ref, oth, prm, lut):
+    """The cost of every pixel's current plane (after a change of ``prm.subsample``)."""
+    h, w = cost.shape
+    for y in prange(h):
+        for x in range(w):
+            cost[y, x] = plane_cost(ref, oth, prm, lut, y, x, planes[y, x, 0], planes[y, x, 1], planes[y, x, 2],
+                                    np.float32(np.inf))
+
+
+@njit(cache=True, parallel=True)
+def sweep(planes, cost, ref, oth, prm, lut, along_rows, reverse, changed, tested, pass_id):
     """One directional propagation sweep: each pixel tries its predecessor's (already updated) plane; rows (or
-    columns) are independent, so they run in parallel."""
+    columns) are independent, so they run in parallel.
+
+    ``changed[y, x]`` is the pass that last changed the plane at (y, x), ``tested[y, x, k]`` the pass in which
+    (y, x) last tried its predecessor of direction k: a predecessor unchanged since then is not tried again (its
+    cost at (y, x) is the same, and the cost it lost to has only fallen since), so skipping it changes nothing."""
     h, w = cost.shape
     n_lines, length = (h, w) if along_rows else (w, h)
     step = -1 if reverse else 1
+    k = 2 * int(along_rows) + int(reverse)
     for line in prange(n_lines):
         li = np.int64(line)
         for i in range(1, length):
@@ -193,6 +228,9 @@ def sweep(planes, cost, ref, oth, prm, lut, along_rows, reverse):
                 y, x, py, px = li, j, li, j - step
             else:
                 y, x, py, px = j, li, j - step, li
+            if changed[py, px] < tested[y, x, k]:
+                continue  # tried already, and lost
+            tested[y, x, k] = pass_id
             a, b, c = planes[py, px, 0], planes[py, px, 1], planes[py, px, 2]
             if a == planes[y, x, 0] and b == planes[y, x, 1] and c == planes[y, x, 2]:
                 continue  # already this pixel's plane (common once a region has converged)
@@ -202,11 +240,13 @@ def sweep(planes, cost, ref, oth, prm, lut, along_rows, reverse):
             if m < cost[y, x]:
                 cost[y, x] = m
                 planes[y, x, 0], planes[y, x, 1], planes[y, x, 2] = a, b, c
+                changed[y, x] = pass_id
 
 
 @njit(cache=True, parallel=True)
-def refine_planes(planes, cost, other_planes, ref, oth, prm, lut, iteration):
-    """View propagation and plane refinement; every pixel reads only its own plane and the other view's planes."""
+def refine_planes(planes, cost, other_planes, ref, oth, prm, lut, iteration, changed, pass_id):
+    """View propagation and plane refinement; every pixel reads only its own plane and the other view's planes
+    (``changed``: as in :func:`sweep`)."""
     h, w = cost.shape
     sign = ref.sign
     for y in prange(h):
@@ -251,5 +291,7 @@ def refine_planes(planes, cost, other_planes, ref, oth, prm, lut, iteration):
                 m = plane_cost(ref, oth, prm, lut, y, x, a, b, c, best)
                 if m < best:
                     best, ba, bb, bc = m, a, b, c
-            planes[y, x, 0], planes[y, x, 1], planes[y, x, 2] = ba, bb, bc
-            cost[y, x] = best
+            if best < cost[y, x]:
+                planes[y, x, 0], planes[y, x, 1], planes[y, x, 2] = ba, bb, bc
+                cost[y, x] = best
+                changed[y, x] = pass_id

@@ -18,6 +18,13 @@ sub-pixel match q', and W_p a square window (every ``stride``-th pixel of radius
 * plane refinement: random changes of the disparity at p (within +-dz) and of the normal (within +-dn), halving
   both from (d_max - d_min) / 2 and 1 until dz < 0.1.
 
+Work skipped without changing the result: a sweep does not try a neighbour's plane again when that plane has not
+changed since the pixel last tried it (the pixel's cost has only fallen since), and a plane stops being summed once
+its partial cost reaches the best so far. Work skipped at some cost in accuracy, both off by default:
+``refine_decay`` < 1 starts later iterations' refinement at smaller perturbations, and ``coarse_iterations`` sums
+the initialisation's and the first iterations' costs over a quarter of the window samples. The kernels (typed
+parameters, the cost's row loop) are in :mod:`stereodepth.optimize.patchmatch_kernels`.
+
 Planes steeper than ``max_slope`` (px of disparity per px) are not considered: with |a| near 1 a window maps onto
 a single column of the other view and matches anything (a degenerate plane the paper's random normals produce).
 Random numbers come from a counter-based hash of (seed, pixel, iteration, draw), and no pixel reads a plane that
@@ -44,8 +51,9 @@ the fly), so it takes the pair, not an (H, W, D) volume: :func:`patchmatch_plane
 of both views. In the pipeline it is the optimizer ``patchmatch`` (:func:`patchmatch_optimizer`, called with
 ``volume=None`` and the prepared pair; preset ``slanted``).
 
-Memory: per view the image (float32, C channels), its gradient, census codes (uint64), a plane (3 float64) and a
-cost (float64) per pixel: about H W (2 (4 C + 12) + 2 * 32) bytes, no volume.
+Memory: per view the image (float32, C channels), its gradient, census codes (uint64), the support distances (one
+byte per window sample S), a plane (3 float64), a cost (float32) and the skip bookkeeping (5 int32) per pixel: about
+H W (2 (4 C + 8 + S) + 2 * 48) bytes, no volume.
 
 The paper's parameters (window 35 x 35, gamma = 10, alpha = 0.9, tau_col = 10, tau_grad = 2, 3 iterations) are for
 images of about 450 x 375; the defaults here keep the colour terms and use a smaller, strided window for speed.
@@ -106,11 +114,12 @@ def weight_table(gamma: float) -> np.ndarray:
 
 
 def _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
-                  census_weight, refine_decay):
-    for name, v in (("radius", radius), ("stride", stride), ("iterations", iterations)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if name != "iterations" else 0):
-            raise InvalidInputError(f"patchmatch {name} must be an integer >= {1 if name != 'iterations' else 0}, "
-                                    f"got {v!r}")
+                  census_weight, refine_decay, coarse_iterations):
+    for name, v in (("radius", radius), ("stride", stride), ("iterations", iterations),
+                    ("coarse_iterations", coarse_iterations)):
+        low = 0 if name in ("iterations", "coarse_iterations") else 1
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+            raise InvalidInputError(f"patchmatch {name} must be an integer >= {low}, got {v!r}")
     for name, v in (("gamma", gamma), ("tau_colour", tau_colour), ("tau_gradient", tau_gradient)):
         if not np.isfinite(v) or v <= 0:
             raise InvalidInputError(f"patchmatch {name} must be > 0, got {v!r}")
@@ -129,7 +138,8 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
                       radius: int = 10, stride: int = 2, iterations: int = 2, gamma: float = 10.0,
                       alpha: float = 0.9, tau_colour: float = 10.0, tau_gradient: float = 2.0,
                       max_slope: float = 0.6, ad_weight: float = 1.0, census_weight: float = 0.1,
-                      census_window: tuple[int, int] = (9, 7), refine_decay: float = 1.0, seed: int = 0,
+                      census_window: tuple[int, int] = (9, 7), refine_decay: float = 1.0,
+                      coarse_iterations: int = 0, seed: int = 0,
                       memory_budget: int | None = None,
                       progress: Callable[[int, int], None] | None = None) -> PatchMatchPlanes:
     """Slanted planes of both views of a rectified pair by PatchMatch Stereo (see the module docstring).
@@ -146,6 +156,9 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
         refine_decay: iteration i's refinement starts at ``refine_decay ** i`` times the paper's first
             perturbation ((d_max - d_min) / 2 in disparity, 1 in the normal): 1 (default) is the paper's; below 1
             later iterations skip the coarse draws that rarely win once the planes have converged.
+        coarse_iterations: the random initialisation and this many first iterations sum the cost over every
+            second row and column of the window's sample grid (about a quarter of the samples); the later
+            iterations, over all of it. Default 0 (the whole window throughout).
         seed: seed of the random initialisation and refinement.
         memory_budget: bytes (default: the package's budget).
         progress: called as ``progress(done, total)`` after each pass over a view (``total = 2 (1 + iterations)``).
@@ -153,11 +166,11 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
     validate_pair(left, right)
     max_disparity, min_disparity = validate_disparity_range(max_disparity, min_disparity, left.shape[1])
     _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
-                  census_weight, refine_decay)
+                  census_weight, refine_decay, coarse_iterations)
     h, w = left.shape[:2]
     n_ch = 1 if left.ndim == 2 else min(left.shape[2], 3)
     samples = ((2 * radius) // stride + 1) ** 2
-    check_budget(h, w, 1, 2 * (4 * n_ch + 8 + samples) + 2 * 28, 1.0, memory_budget, "PatchMatch planes and images")
+    check_budget(h, w, 1, 2 * (4 * n_ch + 8 + samples) + 2 * 48, 1.0, memory_budget, "PatchMatch planes and images")
     images = [float_channels(left), float_channels(right)]
     if census_weight > 0:
         codes = [census_transform(to_gray(to_float(im)), tuple(census_window)) for im in (left, right)]
@@ -169,10 +182,15 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
     lut = weight_table(gamma)
     prm = kernels.KernelParams(float(min_disparity), float(max_disparity), float(max_slope), int(radius), int(stride),
                                float(alpha), float(tau_colour), float(tau_gradient), float(ad_weight),
-                               float(census_weight), int(seed) & 0x7FFFFFFF, 0.1, 1.0)
+                               float(census_weight), int(seed) & 0x7FFFFFFF, 0.1, 1.0,
+                               2 if coarse_iterations > 0 else 1)
     planes = [np.empty((h, w, 3), np.float64) for _ in range(2)]
     costs = [np.empty((h, w), np.float32) for _ in range(2)]
     done, total = 0, 2 * (1 + iterations)
+    scored = [prm.subsample] * 2  # the window grid each view's costs were summed over
+    changed = [np.zeros((h, w), np.int32) for _ in range(2)]  # the pass that last changed each plane
+    tested = [np.full((h, w, 4), -1, np.int32) for _ in range(2)]  # ... that last tried each neighbour's plane
+    pass_id = 0
     for v in range(2):
         kernels.init_planes(planes[v], costs[v], views[v], views[1 - v], prm, lut)
         done += 1
@@ -180,11 +198,19 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
             progress(done, total)
     for it in range(iterations):
         back = it % 2 == 1  # the paper alternates the scan order
-        step = prm._replace(refine_start=float(refine_decay) ** it)
+        step = prm._replace(refine_start=float(refine_decay) ** it, subsample=2 if it < coarse_iterations else 1)
         for v in range(2):
+            if step.subsample != scored[v]:  # from the coarse grid to the whole window: costs summed again
+                kernels.score_planes(planes[v], costs[v], views[v], views[1 - v], step, lut)
+                scored[v] = step.subsample
+                tested[v][:] = -1  # a plane that lost on the coarse grid may win on the whole window
             for along_rows, reverse in ((True, back), (False, back), (True, not back), (False, not back)):
-                kernels.sweep(planes[v], costs[v], views[v], views[1 - v], step, lut, along_rows, reverse)
-            kernels.refine_planes(planes[v], costs[v], planes[1 - v], views[v], views[1 - v], step, lut, it)
+                pass_id += 1
+                kernels.sweep(planes[v], costs[v], views[v], views[1 - v], step, lut, along_rows, reverse,
+                              changed[v], tested[v], pass_id)
+            pass_id += 1
+            kernels.refine_planes(planes[v], costs[v], planes[1 - v], views[v], views[1 - v], step, lut, it,
+                                  changed[v], pass_id)
             done += 1
             if progress is not None:
                 progress(done, total)

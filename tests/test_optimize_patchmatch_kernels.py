@@ -1,0 +1,131 @@
+"""PatchMatch Stereo's kernels (optimize/patchmatch_kernels.py): the plane cost on exact pairs, the costs the passes
+keep, the coarse-window schedule, thread-count determinism and the progress callback."""
+
+import numpy as np
+import pytest
+from scenes import render, texture
+
+from stereodepth.errors import InvalidInputError
+from stereodepth.images import to_gray
+from stereodepth.cost.census import census_transform
+from stereodepth.optimize import patchmatch_kernels as kernels
+from stereodepth.optimize.patchmatch_stereo import (_gradient_x, float_channels, patchmatch_planes,
+                                                    weight_table)
+
+FAST = dict(radius=4, stride=1, iterations=3)
+
+
+def _pair(a=0.06, b=-0.04, c=9.0, h=48, w=80):
+    right = texture(h, w, seed=5, colour=True, smooth=1.0)
+    y, x = np.mgrid[0:h, 0:w]
+    disp = (a * x + b * y + c).astype(np.float32)
+    left = np.stack([render(right[:, :, k], disp) for k in range(3)], axis=2)
+    return left, right, disp
+
+
+def _views(left, right, radius, stride):
+    out = []
+    for v, im in enumerate((left, right)):
+        f = float_channels(im)
+        out.append(kernels.ViewArrays(f, _gradient_x(f), census_transform(to_gray(f)),
+                                      kernels.support_distances(f, radius, stride), (1.0, -1.0)[v], v))
+    return out
+
+
+def _params(radius, stride, ad_weight=0.0, census_weight=1.0, subsample=1):
+    return kernels.KernelParams(0.0, 20.0, 0.6, radius, stride, 0.9, 10.0, 2.0, ad_weight, census_weight, 0, 0.1,
+                                1.0, subsample)
+
+
+def test_plane_cost_is_zero_on_the_true_shift_and_grows_away_from_it():
+    right = texture(40, 64, seed=3)
+    left = np.roll(right, 6, axis=1)
+    ref, oth = _views(left, right, 3, 1)
+    lut = weight_table(10.0)
+    for sub in (1, 2):
+        prm = _params(3, 1, subsample=sub)
+        true = kernels.plane_cost(ref, oth, prm, lut, 20, 40, 0.0, 0.0, 6.0, np.float32(np.inf))
+        assert true == 0.0
+        costs = [kernels.plane_cost(ref, oth, prm, lut, 20, 40, 0.0, 0.0, d, np.float32(np.inf))
+                 for d in (4.0, 5.0, 5.5, 6.5, 8.0)]
+        assert min(costs) > 0.0
+    # a half-pixel shift costs the mean of the two integer neighbours' Hamming distances (linear interpolation)
+    prm = _params(3, 1)
+    c5, c6, c55 = (kernels.plane_cost(ref, oth, prm, lut, 20, 40, 0.0, 0.0, d, np.float32(np.inf))
+                   for d in (5.0, 6.0, 5.5))
+    assert c55 == pytest.approx(0.5 * (c5 + c6), rel=1e-5)
+    # the right view (sign -1) matches x + d
+    back = kernels.plane_cost(oth, ref, prm, lut, 20, 30, 0.0, 0.0, 6.0, np.float32(np.inf))
+    assert back == 0.0
+
+
+def test_plane_cost_stops_at_the_bound_and_sums_only_the_inside_of_the_image():
+    left, right, _ = _pair()
+    ref, oth = _views(left, right, 4, 2)
+    lut = weight_table(10.0)
+    prm = _params(4, 2, ad_weight=1.0, census_weight=0.1)
+    full = kernels.plane_cost(ref, oth, prm, lut, 20, 40, 0.1, 0.0, 3.0, np.float32(np.inf))
+    part = kernels.plane_cost(ref, oth, prm, lut, 20, 40, 0.1, 0.0, 3.0, np.float32(full / 4))
+    assert full / 4 <= part < full
+    corner = kernels.plane_cost(ref, oth, prm, lut, 0, 0, 0.0, 0.0, 0.0, np.float32(np.inf))
+    assert np.isfinite(corner) and corner >= 0
+
+
+def test_kept_costs_are_the_costs_of_the_kept_planes():
+    left, right, _ = _pair()
+    res = patchmatch_planes(left, right, 20, radius=3, stride=1, iterations=2, coarse_iterations=1)
+    ref, oth = _views(left, right, 3, 1)
+    prm = _params(3, 1, ad_weight=1.0, census_weight=0.1)
+    again = np.empty_like(res.cost_left)
+    kernels.score_planes(res.left, again, ref, oth, prm, weight_table(10.0))
+    assert np.array_equal(again, res.cost_left)
+
+
+def test_coarse_schedule_still_recovers_the_slanted_plane():
+    left, right, disp = _pair()
+    res = patchmatch_planes(left, right, 20, 0, coarse_iterations=1, refine_decay=0.5, **FAST)
+    err = np.abs(res.disparity("left") - disp)[8:-8, 20:-8]
+    assert np.median(err) < 0.1 and np.mean(err < 0.5) > 0.95
+    start = patchmatch_planes(left, right, 20, 0, radius=4, stride=1, iterations=0, coarse_iterations=1)
+    assert np.median(np.abs(start.disparity("left") - disp)[8:-8, 20:-8]) > 1.0  # the random start is far off
+
+
+def test_the_same_planes_with_one_thread_or_two():
+    import numba
+
+    left, right, _ = _pair(h=32, w=48)
+    kwargs = dict(radius=3, stride=1, iterations=2, coarse_iterations=1, refine_decay=0.5)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = patchmatch_planes(left, right, 20, **kwargs)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        two = patchmatch_planes(left, right, 20, **kwargs)
+    finally:
+        numba.set_num_threads(before)
+    assert np.array_equal(one.left, two.left) and np.array_equal(one.right, two.right)
+    assert np.array_equal(one.cost_left, two.cost_left)
+
+
+def test_progress_is_reported_after_every_pass():
+    from stereodepth import Pipeline
+
+    left, right, _ = _pair(h=24, w=40)
+    calls = []
+    patchmatch_planes(left, right, 16, radius=2, iterations=2, progress=lambda d, t: calls.append((d, t)))
+    assert calls == [(i, 6) for i in range(1, 7)]
+    pipe = Pipeline.preset("slanted")
+    pipe.optimizer.params.update(radius=2, iterations=1)
+    calls.clear()
+    pipe.run(left, right, 16, dense=True, progress=lambda d, t: calls.append((d, t)))
+    assert calls[-1] == (4, 4) and len(calls) == 4
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(refine_decay=0.0), "refine_decay"), (dict(refine_decay=1.5), "refine_decay"),
+    (dict(coarse_iterations=-1), "coarse_iterations"), (dict(coarse_iterations=1.5), "coarse_iterations"),
+])
+def test_bad_schedule_parameters(kwargs, match):
+    left, right, _ = _pair(h=24, w=40)
+    with pytest.raises(InvalidInputError, match=match):
+        patchmatch_planes(left, right, 16, **kwargs)
