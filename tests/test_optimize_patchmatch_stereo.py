@@ -150,17 +150,18 @@ def test_plane_disparity():
 def test_slanted_preset_runs_patchmatch_through_the_pipeline():
     import stereodepth
     from stereodepth import Pipeline
+    from stereodepth.pipeline import PRESETS
 
     sc = steps(levels=(4, 10, 16))
     via_preset = stereodepth.match(sc.left, sc.right, sc.max_disparity, 0, preset="slanted", dense=True)
     left, right = sc.left.astype(np.float32), sc.right.astype(np.float32)
-    direct = patchmatch_stereo(left, right, sc.max_disparity, 0,
-                               dense=True, radius=14, stride=2, iterations=3, ad_weight=0.0, census_weight=1.0,
-                               gamma=20.0, left_right_max_diff=0.15, segment_scale=60.0, median_radius=8,
+    settings = dict(PRESETS["slanted"]["optimizer"])
+    assert settings.pop("method") == "patchmatch" and settings.pop("fallback_preset") == "accurate"
+    direct = patchmatch_stereo(left, right, sc.max_disparity, 0, dense=True, **settings,
                                fallback=stereodepth.match(left, right, sc.max_disparity, 0, preset="accurate"))
     assert np.array_equal(via_preset, direct)
     pipe = Pipeline.from_toml(Pipeline.preset("slanted").to_toml())  # the configuration round-trips
-    assert pipe.optimizer.method == "patchmatch" and pipe.optimizer.params["radius"] == 14
+    assert pipe.optimizer.method == "patchmatch" and pipe.optimizer.params["radius"] == settings["radius"]
     with pytest.raises(StereoDepthError, match="no parameter"):
         Pipeline.from_dict({"optimizer": {"method": "patchmatch", "window": 3},
                             "refinement": {"left_right_check": False}})
