@@ -180,7 +180,8 @@ def match_command(
                                  model=model, progress=lambda done, total: bar.update(completed=done, total=total))
         else:
             disp = pipe.run(left_img, right_img, max_disparity, min_disparity, dense=dense, bit_depth=bit_depth,
-                            memory_budget=budget, tiling=tiling)
+                            memory_budget=budget, tiling=tiling,
+                            progress=lambda done, total: bar.update(completed=done, total=total))
         elapsed = time.perf_counter() - t0
     restore_imports()
     with staged_outputs() as stage:  # every output appears at the end, or none (a failing --cloud keeps no -o)
