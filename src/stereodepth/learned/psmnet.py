@@ -251,12 +251,13 @@ class PSMNet(nn.Module):
         that the 1/4-resolution volume halves twice in the hourglasses). Passing the levels per call leaves the
         module unchanged, so threads can share one model with different ranges."""
         levels = self.maxdisp if maxdisp is None else int(maxdisp)
+        h, w = left.shape[2], left.shape[3]
         if self.onednn and not self.training and left.device.type == "cpu" and left.dtype == torch.float32:
             from . import psmnet_onednn
 
-            return psmnet_onednn.forward(self, left, right, levels)
+            return regress_disparity(psmnet_onednn.regularised_cost(self, left, right, levels), levels, h, w,
+                                     self.band)
         costs = self.regularise(self.feature_extraction(left), self.feature_extraction(right), levels)
-        h, w = left.shape[2], left.shape[3]
         if self.training:
             return tuple(regress_disparity(c, levels, h, w, None) for c in costs)
         return regress_disparity(costs[2], levels, h, w, self.band)

@@ -144,10 +144,8 @@ def regularise(model, ref, target, levels: int):
     return run_layers(model.classif3, out3, add=cost2).contiguous()
 
 
-def forward(model, left, right, levels: int):
-    """Disparity (B, H, W) of ``model`` (a folded PSMNet in eval mode) on the pair, over ``levels`` levels."""
-    from .psmnet import regress_disparity
-
-    cost = regularise(model, features(model.feature_extraction, left), features(model.feature_extraction, right),
+def regularised_cost(model, left, right, levels: int):
+    """The final regularised cost (B, 1, levels / 4, H / 4, W / 4) of ``model`` (a folded PSMNet in eval mode) on
+    the pair; :func:`stereodepth.learned.psmnet.regress_disparity` turns it into disparity."""
+    return regularise(model, features(model.feature_extraction, left), features(model.feature_extraction, right),
                       levels)
-    return regress_disparity(cost, levels, left.shape[2], left.shape[3], model.band)
