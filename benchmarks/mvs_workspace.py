@@ -9,7 +9,8 @@ own, read with os.wait4):
   byte-identical to the uninterrupted run's.
 * ``rss``: PatchMatch and fusion (mvs.run.compute into a workspace) at ``--scale`` under ``--memory-budget``;
   prints the peak RSS. ``--iterations`` lowers the photometric iterations to save time: the per-view arrays are
-  allocated before the iterations, so the peak does not depend on their number.
+  allocated before the iterations, so the peak does not depend on their number. ``--views N`` runs the N middle
+  views only (a subset, for a full-size figure on a busy machine: the cache then holds N views' arrays, not 11).
 
 Usage: PYTHONPATH=src python benchmarks/mvs_workspace.py --part resume --scale 0.25
        PYTHONPATH=src python benchmarks/mvs_workspace.py --part rss --scale 1 --memory-budget 2GB --iterations 1
@@ -102,22 +103,27 @@ def resume(args) -> None:
 def rss(args) -> None:
     tmp = Path(tempfile.mkdtemp(prefix="mvs-rss-"))
     try:
-        code = (f"from stereodepth.mvs import read_scene\n"
+        code = (f"from dataclasses import replace\n"
+                f"from stereodepth.mvs import read_scene\n"
                 f"from stereodepth.mvs.run import compute, write_outputs\n"
                 f"from stereodepth.cli.common import parse_size\n"
                 f"from stereodepth.mvs.sparse import with_sparse_points\n"
                 f"s = read_scene({str(args.data)!r})\n"
+                f"k = {args.views}; a = (len(s.views) - k) // 2\n"
+                f"s = replace(s, views=s.views[a:a + k])\n"
                 f"s = (s if s.points is not None else with_sparse_points(s)).scaled({args.scale})\n"
                 f"r = compute(s, 'patchmatch', 4, None, 3, out={str(tmp / 'out')!r}, "
                 f"memory_budget=parse_size({args.memory_budget!r}, 'budget'), iterations={args.iterations})\n"
                 f"write_outputs(s, r, {str(tmp / 'out')!r})\n"
-                f"print(len(r.cloud), r.store.cache.peak)\n")
+                f"open({str(tmp / 'cache.txt')!r}, 'w').write(str(r.store.cache.peak))\n")
         status, wall, peak = _child([sys.executable, "-c", code])
         assert status == 0, "the run failed"
         w, h = 1536 * args.scale, 1024 * args.scale
-        print("| size | views | --memory-budget | photometric iterations | peak RSS (MB) | wall (s) |")
-        print("|---|---|---|---|---|---|")
-        print(f"| {w:.0f}x{h:.0f} | 11 | {args.memory_budget} | {args.iterations} | {peak:.0f} | {wall:.0f} |")
+        cache = int((tmp / "cache.txt").read_text()) / 2 ** 20
+        print("| size | views | --memory-budget | photometric iterations | peak RSS (MB) | cache peak (MB) | wall (s) |")
+        print("|---|---|---|---|---|---|---|")
+        print(f"| {w:.0f}x{h:.0f} | {args.views} | {args.memory_budget} | {args.iterations} | {peak:.0f} | {cache:.0f} "
+              f"| {wall:.0f} |")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -131,6 +137,7 @@ def main() -> None:
                     "(11 photometric first, then 11 geometric) are written (6: about half the dense work)")
     ap.add_argument("--memory-budget", default="2GB")
     ap.add_argument("--iterations", type=int, default=4)
+    ap.add_argument("--views", type=int, default=11, help="--part rss: the N middle views only")
     args = ap.parse_args()
     if not args.data.is_dir():
         sys.exit(f"fountain-P11 not found at {args.data}")

@@ -9,7 +9,10 @@ Scores, the same for both runs:
   (stereodepth.mvs.sparse, kept when they reproject within 0.5 px), moved into the run's frame by the inverse of
   that similarity, projected into the run's own (undistorted, scaled) camera of the view, and compared with the
   depth map there (nearest pixel): the median relative error and the share within 1 % (no depth = a miss);
-* wall time of each command, and of the SfM stage as the command reports it.
+* wall and CPU time (user + system, all threads) of each command, and its stages as the command reports them:
+  SfM features, matching, mapping and the principal-point bundle adjustment, then depth maps and fusion.
+
+``--reuse DIR`` scores the two output folders a ``--keep DIR`` run left, without running anything.
 
 Usage: PYTHONPATH=src python benchmarks/reconstruct.py --scale 0.5 [--data ../shared/data]
 """
@@ -18,6 +21,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -55,14 +60,28 @@ def depth_agreement(scene, out: Path, obs, exact_names, similarity) -> tuple[flo
     return float(np.median(rel)), float(np.mean(rel <= 0.01)), len(rel)
 
 
-def run(argv: list[str]) -> float:
-    t = time.perf_counter()
+def cpu_seconds() -> float:
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return use.ru_utime + use.ru_stime
+
+
+def stage_seconds(text: str) -> str:
+    """The stage times the command printed: SfM's ``features 12.3 s, ...`` and mvs's ``depth maps 1.2 s, ...``."""
+    found = re.findall(r"(features|matching|mapping|principal point|depth maps|fusion) ([0-9.]+) s", text)
+    return ", ".join(f"{k} {float(v):.0f}" for k, v in found)
+
+
+def run(argv: list[str], log: Path | None = None) -> tuple[float, float, str]:
+    """Run ``stereodepth ARGV``: (wall s, CPU s, the stage times it printed)."""
+    t, c = time.perf_counter(), cpu_seconds()
     proc = subprocess.run([sys.executable, "-m", "stereodepth", *argv], capture_output=True, text=True,
                           env={**os.environ, "STEREODEPTH_NO_DAEMON": "1"})
     if proc.returncode != 0:
         sys.exit(f"{' '.join(argv)} failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+    if log is not None:
+        log.write_text(proc.stdout)
     print(proc.stdout.strip().splitlines()[-1], flush=True)
-    return time.perf_counter() - t
+    return time.perf_counter() - t, cpu_seconds() - c, stage_seconds(proc.stdout)
 
 
 def main() -> None:
@@ -70,6 +89,8 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--scale", type=float, default=0.5)
     ap.add_argument("--keep", type=Path, default=None, help="keep both output folders here")
+    ap.add_argument("--reuse", type=Path, default=None, help="score the folders a --keep run left here")
+    ap.add_argument("--only", choices=("reconstruct", "exact"), default=None, help="run one of the two")
     args = ap.parse_args()
     root = args.data / "mvs" / "strecha_fountain_P11"
     if not root.is_dir():
@@ -77,10 +98,32 @@ def main() -> None:
     exact = read_scene(root)
     names = [v.name for v in exact.views]
     obs = triangulate_features(exact)
-    work = args.keep or Path(tempfile.mkdtemp(prefix="reconstruct-bench-"))
+    work = args.reuse or args.keep or Path(tempfile.mkdtemp(prefix="reconstruct-bench-"))
+    work.mkdir(parents=True, exist_ok=True)
     rec, given = work / "reconstruct", work / "exact"
     rows = []
-    seconds = run(["reconstruct", str(root / "images"), "-o", str(rec), "--scale", str(args.scale)])
+    if args.only != "exact":
+        score_reconstruct(args, root, rec, exact, names, obs, rows)
+    if args.only != "reconstruct":
+        score_exact(args, root, given, exact, names, obs, rows)
+    print()
+    print("| run | max centre residual / extent | feature points | median rel. error | within 1 % | wall s | CPU s "
+          "| stages (wall s) |")
+    print("|---|--:|--:|--:|--:|--:|--:|---|")
+    for r in rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {100 * r[4]:.2f} % | {r[5][0]:.1f} | {r[5][1]:.1f} "
+              f"| {r[5][2]} |")
+
+
+def _timed(args, argv, log: Path) -> tuple[float, float, str]:
+    if args.reuse:
+        return float("nan"), float("nan"), stage_seconds(log.read_text()) if log.is_file() else ""
+    return run(argv, log)
+
+
+def score_reconstruct(args, root, rec, exact, names, obs, rows) -> None:
+    seconds = _timed(args, ["reconstruct", str(root / "images"), "-o", str(rec), "--scale", str(args.scale)],
+                     rec.parent / "reconstruct.log")
     model = read_scene(rec)  # OUT/sparse and OUT/images: the undistorted pinhole cameras
     by_name = {v.name: v for v in model.views}
     centres = np.array([by_name[n].center for n in names])
@@ -89,15 +132,14 @@ def main() -> None:
     similarity = umeyama(centres, exact_centres)
     med, share, n = depth_agreement(model.scaled(args.scale), rec, obs, names, similarity)
     rows.append(("reconstruct (photos only)", f"{100 * residual.max() / extent:.3f} %", n, med, share, seconds))
-    seconds = run(["mvs", str(root), "-o", str(given), "--scale", str(args.scale)])
+
+
+def score_exact(args, root, given, exact, names, obs, rows) -> None:
+    seconds = _timed(args, ["mvs", str(root), "-o", str(given), "--scale", str(args.scale)],
+                     given.parent / "exact.log")
     identity = (1.0, np.eye(3), np.zeros(3))
     med, share, n = depth_agreement(exact.scaled(args.scale), given, obs, names, identity)
     rows.append(("mvs (exact cameras)", "0 (given)", n, med, share, seconds))
-    print()
-    print("| run | max centre residual / extent | feature points | median rel. error | within 1 % | wall s |")
-    print("|---|--:|--:|--:|--:|--:|")
-    for r in rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {100 * r[4]:.2f} % | {r[5]:.1f} |")
 
 
 if __name__ == "__main__":

@@ -124,6 +124,54 @@ def test_sfm_refuses_images_that_share_no_features(tmp_path):
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["images"]
 
 
+def _synthetic_model(rigs: int, frames: int):
+    """pycolmap's synthetic scene: ``rigs`` cameras of ``frames`` images each, the principal point at (530, 370)
+    (off the 1024x768 image's centre by 18, 14 px), 2D points with 0.5 px noise; returned with the principal
+    point reset to the centre, where COLMAP's mapper holds it."""
+    pycolmap = pytest.importorskip("pycolmap")
+    pycolmap.set_random_seed(0)
+    options = pycolmap.SyntheticDatasetOptions()
+    options.num_rigs, options.num_cameras_per_rig, options.num_frames_per_rig = rigs, 1, frames
+    options.num_points3D = 400
+    options.camera_params = [1280.0, 530.0, 370.0, 0.0]
+    rec = pycolmap.synthesize_dataset(options)
+    noise = pycolmap.SyntheticNoiseOptions()
+    noise.point2D_stddev = 0.5
+    pycolmap.synthesize_noise(noise, rec)
+    for cid in list(rec.cameras):
+        camera = rec.cameras[cid]
+        params = camera.params.copy()
+        params[1], params[2] = 512.0, 384.0
+        camera.params = params
+        rec.cameras[cid] = camera
+    return pycolmap, rec
+
+
+def test_the_last_bundle_adjustment_finds_the_principal_point():
+    from stereodepth.sfm.run import refine_principal_points
+
+    pycolmap, rec = _synthetic_model(1, 10)
+    level, pycolmap.logging.minloglevel = pycolmap.logging.minloglevel, 3
+    try:
+        held = pycolmap.Reconstruction(rec)
+        pycolmap.bundle_adjustment(held)  # COLMAP's own: the principal point stays at the centre
+        assert refine_principal_points(pycolmap, rec)
+    finally:
+        pycolmap.logging.minloglevel = level
+    assert np.allclose(held.cameras[1].params[1:3], [512, 384])
+    assert np.abs(rec.cameras[1].params[1:3] - [530, 370]).max() < 2.0, rec.cameras[1].params
+    assert abs(rec.cameras[1].params[0] - 1280) < 0.005 * 1280
+
+
+def test_a_camera_of_fewer_than_three_images_keeps_its_principal_point():
+    from stereodepth.sfm.run import refine_principal_points
+
+    pycolmap, rec = _synthetic_model(5, 2)  # five cameras of two images each
+    before = {c: rec.cameras[c].params.copy() for c in rec.cameras}
+    assert not refine_principal_points(pycolmap, rec)
+    assert all(np.array_equal(rec.cameras[c].params, before[c]) for c in rec.cameras)
+
+
 def test_umeyama_by_hand():
     rng = np.random.default_rng(2)
     x = rng.normal(size=(10, 3))

@@ -40,6 +40,9 @@ def reconstruct_command(
     matcher: str = typer.Option("auto", "--matcher", help="auto, exhaustive, sequential, spatial or vocabtree."),
     mapper: str = typer.Option("incremental", "--mapper", help="incremental or global."),
     camera_mode: str = typer.Option("single", "--camera-mode", help="single (shared intrinsics) or per-image."),
+    principal_point: bool = typer.Option(True, "--refine-principal-point/--centred-principal-point",
+                                         help="SfM refines the principal point of a camera shared by 3 or more "
+                                         "images (default), or keeps it at the image centre."),
     memory_budget: Optional[str] = typer.Option(None, "--memory-budget", help="Memory for the dense stage, e.g. "
                                                 "2GB (see stereodepth mvs --help)."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Dense views on a local Dask cluster of this "
@@ -65,7 +68,8 @@ def reconstruct_command(
     from ..sfm.run import SfMOptions, prepare
     from .common import parse_size
 
-    options = SfMOptions(matcher=matcher, mapper=mapper, camera_mode=camera_mode, max_image_size=max_image_size)
+    options = SfMOptions(matcher=matcher, mapper=mapper, camera_mode=camera_mode, max_image_size=max_image_size,
+                         refine_principal_point=principal_point)
     photos, chosen = prepare(images, options)  # the photos and the SfM options, before any work
     if not 0 < scale <= 1:
         raise InvalidInputError(f"--scale must be in (0, 1], got {scale}")

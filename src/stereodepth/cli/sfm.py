@@ -32,6 +32,9 @@ def sfm_command(
     threads: int = typer.Option(-1, "--threads", help="Worker threads (-1: all cores)."),
     seed: int = typer.Option(0, "--seed", help="Random seed of RANSAC and mapping."),
     verbose: bool = typer.Option(False, "--verbose", help="Show COLMAP's own log on stderr."),
+    principal_point: bool = typer.Option(True, "--refine-principal-point/--centred-principal-point",
+                                         help="After mapping, refine the principal point of a camera shared by 3 "
+                                         "or more images (default), or keep it at the image centre."),
 ) -> None:
     """Recover cameras and sparse points from photos: SIFT, matching, mapping; a COLMAP model out.
 
@@ -49,7 +52,7 @@ def sfm_command(
 
     options = SfMOptions(matcher=matcher, mapper=mapper, camera_mode=camera_mode, camera_model=camera_model,
                          max_image_size=max_image_size, max_features=max_features, vocab_tree=vocab_tree,
-                         threads=threads, seed=seed, verbose=verbose)
+                         threads=threads, seed=seed, verbose=verbose, refine_principal_point=principal_point)
     photos, chosen = prepare(images, options)  # every check before any work
     if output.exists() and not output.is_dir():
         from ..errors import InvalidInputError

@@ -7,10 +7,18 @@ The stages are COLMAP's (Schönberger & Frahm, "Structure-from-motion revisited"
 2. matching of image pairs (all pairs, consecutive frames, GPS neighbours or vocabulary-tree neighbours, see
    :func:`stereodepth.sfm.inputs.choose_matcher`), each pair verified by a RANSAC two-view geometry;
 3. mapping: incremental (register one image at a time by absolute pose, triangulate, bundle-adjust) or global
-   (rotation averaging, then global positioning, then one bundle adjustment: GLOMAP, Pan et al., ECCV 2024).
+   (rotation averaging, then global positioning, then one bundle adjustment: GLOMAP, Pan et al., ECCV 2024);
+4. a last bundle adjustment that also frees the principal point of every camera shared by at least
+   ``MIN_IMAGES_FOR_PRINCIPAL_POINT`` registered images (:func:`refine_principal_points`).
 
-Everything is built in a staging folder beside ``out`` and moved into place only when the model is good enough,
-so a failed run leaves ``out`` as it was. ``out`` receives ``sparse/`` (COLMAP binary cameras.bin, images.bin,
+COLMAP holds the principal point at the image centre while it maps, because one image constrains it poorly (it
+trades off against the rotation and the focal length). Once a camera is shared by many registered images with
+overlapping tracks it is well constrained (Hartley & Zisserman, "Multiple View Geometry", 2nd ed., §18.1 on
+self-calibration from several views), and a real lens's principal point is rarely at the centre: on fountain-P11
+it sits 5 px (at half size) away, which the poses cannot absorb, and the dense depth maps lose accuracy.
+
+Every output is staged (:func:`stereodepth.io.atomic.staged_outputs`) and moved into place only when the model is
+good enough, so a failed run leaves ``out`` as it was. ``out`` receives ``sparse/`` (COLMAP binary cameras.bin, images.bin,
 points3D.bin: the largest model), ``database.db`` (features and matches, reusable by COLMAP), ``sfm_top_view.png``
 (see :mod:`stereodepth.sfm.figure`), ``sfm_summary.json`` and ``images``, a link to the photos' folder so that
 ``read_scene(out)`` finds them.
@@ -20,19 +28,21 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
+import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from ..errors import InvalidInputError
-from ..io.atomic import staged_folder
+from ..io.atomic import StagedOutputs, staged_outputs
 from .inputs import Photos, check_single_camera, choose_matcher, list_photos
 
 CAMERA_MODES = ("single", "per-image")
 MAPPERS = ("incremental", "global")
 #: camera models SfM may fit; the radial ones need undistortion before dense matching (mvs/undistort.py)
 CAMERA_MODELS = ("SIMPLE_PINHOLE", "PINHOLE", "SIMPLE_RADIAL", "RADIAL", "OPENCV", "FULL_OPENCV")
+#: a camera's principal point is freed in the last bundle adjustment only when this many registered images share it
+MIN_IMAGES_FOR_PRINCIPAL_POINT = 3
 
 
 @dataclass(frozen=True)
@@ -52,6 +62,9 @@ class SfMOptions:
         threads: worker threads (-1: all cores).
         seed: the random seed of RANSAC and mapping (same inputs, same seed: the same model).
         verbose: let COLMAP log its progress to stderr (off: only fatal messages).
+        refine_principal_point: after mapping, one more bundle adjustment that also refines the principal point of
+            each camera shared by at least ``MIN_IMAGES_FOR_PRINCIPAL_POINT`` registered images (the others keep
+            theirs at the image centre).
     """
     matcher: str = "auto"
     mapper: str = "incremental"
@@ -64,6 +77,7 @@ class SfMOptions:
     threads: int = -1
     seed: int = 0
     verbose: bool = False
+    refine_principal_point: bool = True
 
 
 @dataclass
@@ -200,8 +214,8 @@ def run_sfm(images, out, options: SfMOptions = SfMOptions(), progress=None) -> S
     if not options.verbose:
         pc.logging.minloglevel = 3  # FATAL only: the CLI's one-line errors stay one line
     try:
-        with staged_folder(out) as stage:
-            db, seconds = stage / "database.db", {}
+        with staged_outputs() as stage, tempfile.TemporaryDirectory(prefix="stereodepth-sfm-") as mapping:
+            db, seconds = stage.file(out / "database.db"), {}
             t = time.perf_counter()
             if progress:
                 progress("features")
@@ -213,23 +227,51 @@ def run_sfm(images, out, options: SfMOptions = SfMOptions(), progress=None) -> S
             seconds["matching"], t = time.perf_counter() - t, time.perf_counter()
             if progress:
                 progress("mapping")
-            models = _map(pc, db, photos, stage / "mapping", options)
-            seconds["mapping"] = time.perf_counter() - t
-            result = _write(stage, photos, models, matcher, focal, seconds, options)
+            models = _map(pc, db, photos, Path(mapping) / "models", options)
+            best = max(models.values(), key=lambda r: r.num_reg_images(), default=None)
+            seconds["mapping"], t = time.perf_counter() - t, time.perf_counter()
+            if best is not None and options.refine_principal_point and refine_principal_points(pc, best):
+                seconds["principal point"] = time.perf_counter() - t
+            result = _write(stage, out, photos, best, matcher, focal, seconds, options)
     finally:
         pc.logging.minloglevel = level
     _link_images(out, photos.folder)
-    result.model = out / "sparse"
     return result
 
 
-def _write(stage: Path, photos: Photos, models: dict, matcher: str, focal: dict, seconds: dict,
+def refine_principal_points(pc, reconstruction) -> bool:
+    """Bundle-adjust ``reconstruction`` (a pycolmap Reconstruction, in place) with the principal point free for
+    every camera that at least ``MIN_IMAGES_FOR_PRINCIPAL_POINT`` registered images share; the other cameras'
+    intrinsics are held as they are. Poses, points, focal lengths and distortion are refined as in COLMAP's
+    global bundle adjustment, with the gauge fixed by two cameras. Returns False (and changes nothing) when no
+    camera qualifies."""
+    from collections import Counter
+
+    images = list(reconstruction.reg_image_ids())
+    shared = Counter(reconstruction.images[i].camera_id for i in images)
+    free = {c for c, n in shared.items() if n >= MIN_IMAGES_FOR_PRINCIPAL_POINT}
+    if not free:
+        return False
+    options = pc.BundleAdjustmentOptions()
+    options.refine_principal_point = True
+    options.print_summary = False
+    config = pc.BundleAdjustmentConfig()
+    for i in images:
+        config.add_image(i)
+    for c in shared:
+        if c not in free:
+            config.set_constant_cam_intrinsics(c)
+    config.fix_gauge(pc.BundleAdjustmentGauge.TWO_CAMS_FROM_WORLD)
+    pc.create_default_bundle_adjuster(options, config, reconstruction).solve()
+    return True
+
+
+def _write(stage: StagedOutputs, out: Path, photos: Photos, best, matcher: str, focal: dict, seconds: dict,
            options: SfMOptions) -> SfMResult:
     from ..io.atomic import atomic_write_bytes
     from ..io.images import write_image
     from .figure import top_view
 
-    best = max(models.values(), key=lambda r: r.num_reg_images(), default=None)
     registered = sorted(best.images[i].name for i in best.reg_image_ids()) if best is not None else []
     missing = [n for n in photos.names if n not in set(registered)]
     need = max(2, int(round(options.min_registered * len(photos) + 0.499999)))
@@ -238,14 +280,12 @@ def _write(stage: Path, photos: Photos, models: dict, matcher: str, focal: dict,
             f"only {len(registered)} of {len(photos)} images could be registered (needed {need}): the images "
             f"share too few features; not registered: {', '.join(missing[:20])}"
             + (f" and {len(missing) - 20} more" if len(missing) > 20 else ""))
-    (stage / "sparse").mkdir()
-    best.write(stage / "sparse")
-    result = SfMResult(stage / "sparse", registered, missing, matcher, float(best.compute_mean_reprojection_error()),
+    best.write(stage.folder(out / "sparse"))
+    result = SfMResult(out / "sparse", registered, missing, matcher, float(best.compute_mean_reprojection_error()),
                        float(best.compute_mean_track_length()), int(best.num_points3D()), focal, seconds)
-    write_image(stage / "sfm_top_view.png", top_view(best))
+    write_image(stage.file(out / "sfm_top_view.png"), top_view(best))
     info = asdict(result) | {"model": "sparse", "options": {k: str(v) for k, v in asdict(options).items()}}
-    atomic_write_bytes(stage / "sfm_summary.json", (json.dumps(info, indent=2) + "\n").encode())
-    shutil.rmtree(stage / "mapping", ignore_errors=True)
+    atomic_write_bytes(stage.file(out / "sfm_summary.json"), (json.dumps(info, indent=2) + "\n").encode())
     return result
 
 
