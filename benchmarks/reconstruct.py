@@ -33,10 +33,21 @@ import numpy as np
 
 from stereodepth.io.pfm import read_pfm
 from stereodepth.mvs import read_scene
-from stereodepth.mvs.sparse import triangulate_features
+from stereodepth.mvs.sparse import Observations, triangulate_features
 from stereodepth.sfm import centre_residual, umeyama
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+
+
+def feature_points(exact, cache: Path | None) -> Observations:
+    """The exact-camera feature points (:func:`triangulate_features`), kept in ``cache`` (.npz) when given."""
+    if cache is not None and cache.is_file():
+        z = np.load(cache)
+        return Observations(z["points"], z["view"], z["pixel"])
+    obs = triangulate_features(exact)
+    if cache is not None:
+        np.savez(cache, points=obs.points, view=obs.view, pixel=obs.pixel)
+    return obs
 
 
 def depth_agreement(scene, out: Path, obs, exact_names, similarity) -> tuple[float, float, int]:
@@ -90,6 +101,7 @@ def main() -> None:
     ap.add_argument("--scale", type=float, default=0.5)
     ap.add_argument("--keep", type=Path, default=None, help="keep both output folders here")
     ap.add_argument("--reuse", type=Path, default=None, help="score the folders a --keep run left here")
+    ap.add_argument("--points", type=Path, default=None, help="keep the scoring points in this .npz (reused)")
     ap.add_argument("--only", choices=("reconstruct", "exact"), default=None, help="run one of the two")
     args = ap.parse_args()
     root = args.data / "mvs" / "strecha_fountain_P11"
@@ -97,7 +109,7 @@ def main() -> None:
         sys.exit(f"fountain-P11 not found at {root}; pass --data pointing to the shared/data folder")
     exact = read_scene(root)
     names = [v.name for v in exact.views]
-    obs = triangulate_features(exact)
+    obs = feature_points(exact, args.points)
     work = args.reuse or args.keep or Path(tempfile.mkdtemp(prefix="reconstruct-bench-"))
     work.mkdir(parents=True, exist_ok=True)
     rec, given = work / "reconstruct", work / "exact"

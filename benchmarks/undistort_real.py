@@ -58,16 +58,15 @@ def depth_part(args, dist) -> None:
 
     from stereodepth.io.images import write_image
     from stereodepth.mvs.colmap import read_colmap, write_colmap_text
-    from stereodepth.mvs.sparse import triangulate_features
     from stereodepth.mvs.undistort import undistorted_camera
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from reconstruct import depth_agreement, run  # noqa: E402  (benchmarks/reconstruct.py)
+    from reconstruct import depth_agreement, feature_points, run  # noqa: E402  (benchmarks/reconstruct.py)
 
     root = args.data / "mvs" / "strecha_fountain_P11"
     exact = read_scene(root)
     names = [v.name for v in exact.views]
-    obs = triangulate_features(exact)
+    obs = feature_points(exact, args.points)
     work = args.keep or Path(tempfile.mkdtemp(prefix="undistort-real-"))
     model = work / "distorted"
     (model / "images").mkdir(parents=True, exist_ok=True)
@@ -111,6 +110,7 @@ def main():
     ap.add_argument("--part", choices=("images", "depth"), default="images")
     ap.add_argument("--twin", type=Path, default=None, help="--part depth: a pinhole mvs run at the same scale")
     ap.add_argument("--keep", type=Path, default=None, help="--part depth: keep the model and runs here")
+    ap.add_argument("--points", type=Path, default=None, help="--part depth: the scoring points' .npz cache")
     ap.add_argument("--reuse", action="store_true", help="--part depth: score the mvs run already in --keep")
     args = ap.parse_args()
     dist = np.array([args.k1, 0, 0, 0], float)
