@@ -120,7 +120,8 @@ def rss(args) -> None:
         assert status == 0, "the run failed"
         w, h = 1536 * args.scale, 1024 * args.scale
         cache = int((tmp / "cache.txt").read_text()) / 2 ** 20
-        print("| size | views | --memory-budget | photometric iterations | peak RSS (MB) | cache peak (MB) | wall (s) |")
+        print("| size | views | --memory-budget | photometric iterations | peak RSS (MB) | cache peak (MB) "
+              "| wall (s) |")
         print("|---|---|---|---|---|---|---|")
         print(f"| {w:.0f}x{h:.0f} | {args.views} | {args.memory_budget} | {args.iterations} | {peak:.0f} | {cache:.0f} "
               f"| {wall:.0f} |")

@@ -9,6 +9,9 @@ Scores, the same for both runs:
   (stereodepth.mvs.sparse, kept when they reproject within 0.5 px), moved into the run's frame by the inverse of
   that similarity, projected into the run's own (undistorted, scaled) camera of the view, and compared with the
   depth map there (nearest pixel): the median relative error and the share within 1 % (no depth = a miss);
+* the SfM cameras themselves (OUT/sfm, lens included): the same points projected with them against the exact pixel,
+  and their z-depth in each SfM camera against the exact z (no dense stage involved), with the recovered
+  intrinsics beside Strecha's;
 * wall and CPU time (user + system, all threads) of each command, and its stages as the command reports them:
   SfM features, matching, mapping and the principal-point bundle adjustment, then depth maps and fusion.
 
@@ -48,6 +51,33 @@ def feature_points(exact, cache: Path | None) -> Observations:
     if cache is not None:
         np.savez(cache, points=obs.points, view=obs.view, pixel=obs.pixel)
     return obs
+
+
+def camera_check(model: Path, image_dir: Path, exact, obs: Observations) -> str:
+    """The SfM cameras of the COLMAP model ``model`` against the exact ones at the feature points ``obs``: a line
+    with the intrinsics, the median reprojection offset (px) and the median relative z error after the
+    similarity of the camera centres."""
+    from stereodepth.mvs.colmap import read_colmap
+
+    sfm = read_colmap(model, image_dir=image_dir)
+    by = {v.name: v for v in sfm.views}
+    reg = [i for i, v in enumerate(exact.views) if v.name in by]
+    s, R, t = umeyama(np.array([by[exact.views[i].name].center for i in reg]),
+                      np.array([exact.views[i].center for i in reg]))
+    px, dz = [], []
+    for i in reg:
+        v, e = by[exact.views[i].name], exact.views[i]
+        X = obs.points[obs.view == i]
+        Xc = v.to_camera((X - t) @ R / s)
+        px.append(np.linalg.norm(v.camera.project(Xc) - obs.pixel[obs.view == i], axis=1))
+        ze = e.to_camera(X)[:, 2]
+        dz.append(np.abs(s * Xc[:, 2] - ze) / ze)
+    px, dz = np.concatenate(px), np.concatenate(dz)
+    K, E = sfm.views[0].K, exact.views[0].K
+    return (f"SfM camera f {K[0, 0]:.2f}/{K[1, 1]:.2f} c ({K[0, 2]:.2f}, {K[1, 2]:.2f}) "
+            f"k {sfm.views[0].camera.dist[0]:.5f} (exact f {E[0, 0]:.2f}/{E[1, 1]:.2f} c ({E[0, 2]:.2f}, {E[1, 2]:.2f})); at the feature points: "
+            f"reprojection {np.median(px):.2f} px median, z error {np.median(dz):.5f} median, "
+            f"{100 * np.mean(dz <= 0.001):.1f} % within 0.1 %")
 
 
 def depth_agreement(scene, out: Path, obs, exact_names, similarity) -> tuple[float, float, int]:
@@ -144,6 +174,7 @@ def score_reconstruct(args, root, rec, exact, names, obs, rows) -> None:
     similarity = umeyama(centres, exact_centres)
     med, share, n = depth_agreement(model.scaled(args.scale), rec, obs, names, similarity)
     rows.append(("reconstruct (photos only)", f"{100 * residual.max() / extent:.3f} %", n, med, share, seconds))
+    print(camera_check(rec / "sfm" / "sparse", root / "images", exact, obs), flush=True)
 
 
 def score_exact(args, root, given, exact, names, obs, rows) -> None:

@@ -18,10 +18,10 @@ self-calibration from several views), and a real lens's principal point is rarel
 it sits 5 px (at half size) away, which the poses cannot absorb, and the dense depth maps lose accuracy.
 
 Every output is staged (:func:`stereodepth.io.atomic.staged_outputs`) and moved into place only when the model is
-good enough, so a failed run leaves ``out`` as it was. ``out`` receives ``sparse/`` (COLMAP binary cameras.bin, images.bin,
-points3D.bin: the largest model), ``database.db`` (features and matches, reusable by COLMAP), ``sfm_top_view.png``
-(see :mod:`stereodepth.sfm.figure`), ``sfm_summary.json`` and ``images``, a link to the photos' folder so that
-``read_scene(out)`` finds them.
+good enough, so a failed run leaves ``out`` as it was. ``out`` receives ``sparse/`` (COLMAP binary cameras.bin,
+images.bin, points3D.bin: the largest model), ``database.db`` (features and matches, reusable by COLMAP),
+``sfm_top_view.png`` (see :mod:`stereodepth.sfm.figure`), ``sfm_summary.json`` and ``images``, a link to the
+photos' folder so that ``read_scene(out)`` finds them.
 """
 
 from __future__ import annotations
