@@ -13,23 +13,20 @@ Where the work runs: ``workers=0`` in this process, one item after the other; by
 
 from __future__ import annotations
 
-import logging
 import os
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
-from ..errors import InvalidInputError, MissingExtraError, StereoDepthError
-from .inputs import Item, checksum, find_items
+from ..errors import InvalidInputError, StereoDepthError
 from ..io.checksum import sha256_file
+from .cluster import ClusterStartError, NoWorkerError, SchedulerError, Watch
+from .cluster import _drop_sync_cancel_error, connect as _connect  # noqa: F401 - batch.video and mvs use these
+from .inputs import Item, checksum, find_items
 from .manifest import MANIFEST, append_record, is_done, read_manifest, write_manifest
 
 if TYPE_CHECKING:
     from ..pipeline import Pipeline
-
-
-class SchedulerError(StereoDepthError, ConnectionError):
-    """The Dask scheduler given cannot be reached."""
 
 
 class FolderInUseError(StereoDepthError):
@@ -198,36 +195,6 @@ def _pipeline(pipeline: "Pipeline | None", preset: str, config: str | os.PathLik
     return Pipeline.from_toml(config) if config is not None else Pipeline.preset(preset)
 
 
-def _drop_sync_cancel_error(record) -> bool:
-    """Logging filter: False for the traceback distributed's ``sync()`` logs when an interrupt (Ctrl-C, or SIGTERM
-    turned into one by ``stereodepth batch``) lands before its coroutine has started: its ``cancel`` callback then
-    reads an unset variable (NameError in distributed.utils.sync.<locals>.cancel). Nothing is lost; the interrupt
-    itself goes on as usual."""
-    exc = record.exc_info[1] if record.exc_info else None
-    return not (isinstance(exc, NameError) and "cancel" in record.getMessage() and "sync" in record.getMessage())
-
-
-def _connect(scheduler: str | None, workers: int | None, threads_per_worker: int):
-    try:
-        from dask.distributed import Client, LocalCluster
-    except ImportError:
-        raise MissingExtraError('batch runs need dask.distributed: pip install "stereodepth[dask]"') from None
-    tornado_log = logging.getLogger("tornado.application")
-    if _drop_sync_cancel_error not in tornado_log.filters:
-        tornado_log.addFilter(_drop_sync_cancel_error)
-    if scheduler is not None:
-        try:
-            return Client(scheduler, timeout="5s"), None
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise SchedulerError(f"cannot reach the Dask scheduler at {scheduler} ({type(exc).__name__}); start "
-                                 f"one with `dask scheduler` or drop --scheduler to use a local cluster") from None
-    n = workers if workers is not None else max(1, (os.cpu_count() or 1) // max(1, threads_per_worker))
-    cluster = LocalCluster(n_workers=n, threads_per_worker=threads_per_worker, processes=True,
-                           dashboard_address=None, env={"NUMBA_NUM_THREADS": str(threads_per_worker),
-                                                        "OMP_NUM_THREADS": "1"})
-    return Client(cluster), cluster
-
-
 def run(inputs: list[str | os.PathLike], output: str | os.PathLike, *, preset: str = "default",
         config: str | os.PathLike | None = None, pipeline: "Pipeline | None" = None,
         max_disparity: int | None = None, min_disparity: int = 0, dense: bool = False,
@@ -334,25 +301,7 @@ def _distribute(items, todo, digests, out, records, args, own, cluster, client, 
                         record = _failed(item, digests[item.name], exc, attempt, time.perf_counter() - t0)
                 finish(record, n)
         elif todo:
-            from dask.distributed import as_completed
-
-            futures = {}
-            started = time.perf_counter()
-            for item in todo:
-                key = f"stereodepth-item-{item.name}-{digests[item.name][:16]}"
-                futures[client.submit(process_item, item.to_dict(), digest=digests[item.name], key=key,
-                                      retries=retries, **args)] = item
-            for n, future in enumerate(as_completed(futures), 1):
-                item = futures[future]
-                try:
-                    # A result held by a worker that died since it finished is "lost": result() waits for Dask
-                    # to recompute it instead of reading the status at the instant as_completed saw it.
-                    record = future.result()
-                    if not record.get("final"):
-                        record["attempts"] = None  # Dask retries (and reruns after a lost worker) are not counted
-                except Exception as exc:  # noqa: BLE001 - the item's own error, recorded; the others go on
-                    record = _failed(item, digests[item.name], exc, retries + 1, time.perf_counter() - started)
-                finish(record, n)
+            _gather(todo, digests, args, client, cluster, retries, finish)
     finally:
         if own is not None:
             own.close()
@@ -365,6 +314,59 @@ def _distribute(items, todo, digests, out, records, args, own, cluster, client, 
         if kept:
             write_manifest(manifest, kept)
     return [records[i.name] for i in items]
+
+
+def _gather(todo: list[Item], digests: dict, args: dict, client, cluster, retries: int,
+            finish: Callable[[dict, int], None]) -> None:
+    """Submit every item to ``client`` and ``finish`` each record as it arrives; a :class:`~.cluster.Watch` keeps
+    ``cluster`` staffed meanwhile. Without any worker for its timeout, the items still out are cancelled and
+    recorded failed (a rerun computes them)."""
+    from dask.distributed import as_completed
+
+    futures = {}
+    started = time.perf_counter()
+    for item in todo:
+        key = f"stereodepth-item-{item.name}-{digests[item.name][:16]}"
+        futures[client.submit(process_item, item.to_dict(), digest=digests[item.name], key=key,
+                              retries=retries, **args)] = item
+    watch, pending, n = Watch(client, cluster), as_completed(futures), 0
+    try:
+        while not pending.is_empty():
+            ready = pending.next_batch(block=False)
+            if not ready:
+                watch.check()
+                time.sleep(0.05)
+            for future in ready:
+                item = futures.pop(future)
+                try:
+                    record = _result(future, watch)
+                    if not record.get("final"):
+                        record["attempts"] = None  # Dask retries (and reruns after a lost worker) are not counted
+                except NoWorkerError:
+                    futures[future] = item
+                    raise
+                except Exception as exc:  # noqa: BLE001 - the item's own error, recorded; the others go on
+                    record = _failed(item, digests[item.name], exc, retries + 1, time.perf_counter() - started)
+                n += 1
+                finish(record, n)
+    except NoWorkerError as exc:
+        client.cancel(list(futures))
+        for item in futures.values():
+            n += 1
+            finish(_failed(item, digests[item.name], exc, 1, time.perf_counter() - started), n)
+
+
+def _result(future, watch: Watch) -> dict:
+    """The future's record. A result held by a worker that died since it finished is "lost": result() waits for
+    Dask to recompute it (instead of reading the status at the instant as_completed saw it), with the watch
+    checked meanwhile."""
+    while True:
+        try:
+            return future.result(timeout=1.0)
+        except TimeoutError:
+            if future.status == "error":  # the task's own TimeoutError
+                raise
+            watch.check()
 
 
 def summary(records: list[dict]) -> str:
@@ -381,4 +383,5 @@ def summary(records: list[dict]) -> str:
     return line
 
 
-__all__ = ["SchedulerError", "process_item", "remove_partial_files", "run", "summary"]
+__all__ = ["ClusterStartError", "NoWorkerError", "SchedulerError", "process_item", "remove_partial_files", "run",
+           "summary"]

@@ -13,6 +13,8 @@ from .common import check_output_folder, console, guarded, parse_size
 
 # dask, the pipeline and the runner are imported in the command (``stereodepth --help`` stays fast).
 
+SHOWN_FAILURES = 20  # failed pairs listed by name; the manifest has them all
+
 
 def _terminate(signum, frame):  # SIGTERM: unwind like Ctrl-C, so the cluster closes and no partial file stays
     raise KeyboardInterrupt
@@ -52,9 +54,11 @@ def batch_command(
 ) -> None:
     """Match many pairs on Dask; a rerun skips what is done and valid.
 
-    Options, inputs and the output folder are checked before any pair runs (exit code 2, one line). A pair that
-    fails is retried only when a retry can change it (a lost worker, a system error), not for bad input; the
-    run goes on with the others and exits with 1 when any pair failed (each listed, and recorded in the manifest).
+    Options, inputs and the output folder are checked before any pair runs (exit code 2, one line); so is the
+    local cluster's start (tried 3 times; exit 2 when it never starts). A pair that fails is retried only when a
+    retry can change it (a lost worker, a system error), not for bad input; the run goes on with the others and
+    exits with 1 when any pair failed (listed, and recorded in the manifest). Lost workers are restarted; after
+    5 minutes with no worker at all, the pairs left are recorded failed (exit 1; a rerun computes them).
     One run at a time per output folder: a second is refused while the first runs.
 
     Examples:
@@ -102,10 +106,12 @@ def batch_command(
     finally:
         bar.stop()
         signal.signal(signal.SIGTERM, previous)
-    for r in records:
-        if r["status"] != "done":
-            console.print(f"  failed: {r['name']}: {r.get('error')}", highlight=False, soft_wrap=True)
+    failed = [r for r in records if r["status"] != "done"]
+    for r in failed[:SHOWN_FAILURES]:
+        console.print(f"  failed: {r['name']}: {r.get('error')}", highlight=False, soft_wrap=True)
+    if len(failed) > SHOWN_FAILURES:
+        console.print(f"  ... and {len(failed) - SHOWN_FAILURES} more failed (see the manifest)", highlight=False)
     console.print(f"{summary(records)}; {len(records) - len(computed)} skipped (already done)", highlight=False)
     console.print(f"  manifest: {output / 'manifest.jsonl'}", highlight=False, soft_wrap=True)
-    if any(r["status"] != "done" for r in records):
+    if failed:
         raise typer.Exit(code=1)
