@@ -19,8 +19,10 @@ containers) and the rows are skipped where that is writable too; as another user
 from __future__ import annotations
 
 import os
+import re
 import socket
 import tempfile
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -133,6 +135,14 @@ ROWS: list[Row] = [
         "weights without a learned cost": ([*PAIR, "-o", "{o}/d.pfm", "-D", "8", "--weights", "x.pt"],
                                            ["--weights"]),
         "not a number": ([*PAIR, "-o", "{o}/d.pfm", "-D", "abc"], ["--max-disparity", "integer"]),
+        "D not above the minimum": ([*PAIR, "-o", "{o}/d.pfm", "-D", "5", "--min-disparity", "5"],
+                                    ["--max-disparity (5)", "--min-disparity (5)"], False),
+        "bit depth below the image's values": (["{i}/left16.png", "{i}/right16.png", "-o", "{o}/d.pfm", "-D", "8",
+                                                "--bit-depth", "8"], ["--bit-depth"], False),
+        "bit depth of a float image": (["{i}/leftf.tiff", "{i}/rightf.tiff", "-o", "{o}/d.pfm", "-D", "8",
+                                        "--bit-depth", "8"], ["--bit-depth", "drop"], False),
+        "budget too small without tiles": ([*PAIR, "-o", "{o}/d.pfm", "-D", "8", "--memory-budget", "10KB",
+                                            "--no-tiling"], ["--memory-budget", "--downscale"], False),
         "missing argument": (["{i}/left.png", "-o", "{o}/d.pfm", "-D", "8"], ["right"]),
         "unknown option": ([*PAIR, "-o", "{o}/d.pfm", "-D", "8", "--bogus"], ["--bogus"]),
     }),
@@ -145,6 +155,9 @@ ROWS: list[Row] = [
         "read-only folder": (["{i}/ps", "-o", "{ro}/out"], ["cannot write"]),
         "NaN in K": (["{i}/ps", "-o", "{o}/out", "--K", "{i}/K_nan.txt"], ["NaN"]),
         "empty K": (["{i}/ps", "-o", "{o}/out", "--K", "{i}/empty.txt"], ["empty"]),
+        "K of blank lines": (["{i}/ps", "-o", "{o}/out", "--K", "{i}/blank.txt"], ["--K", "no numbers"]),
+        "K of ragged lines": (["{i}/ps", "-o", "{o}/out", "--K", "{i}/ragged.txt"], ["--K", "columns"]),
+        "K of one line": (["{i}/ps", "-o", "{o}/out", "--K", "{i}/oneline.txt"], ["--K", "1 line(s) of 3"]),
         "discard out of range": (["{i}/ps", "-o", "{o}/out", "--discard-dark", "1.5"], ["--discard-dark"]),
         "unknown method": (["{i}/ps", "-o", "{o}/out", "--method", "bogus"], ["--method"]),
         "black images": (["{i}/ps_black", "-o", "{o}/out"], ["black"], False),
@@ -474,6 +487,12 @@ def inputs(tmp_path_factory) -> Path:
     (i / "truncated.pfm").write_bytes(pfm[:-1000])
     (i / "bad_magic.pfm").write_bytes(b"P7" + pfm[2:])
     np.savetxt(i / "K_nan.txt", np.array([[500, 0, 16], [0, np.nan, 12], [0, 0, 1]]))
+    (i / "blank.txt").write_text("\n \n")
+    (i / "ragged.txt").write_text("500 0 16\n0 500\n0 0 1\n")
+    (i / "oneline.txt").write_text("500 0 16\n")
+    for side, im in (("left", scene.left), ("right", scene.right)):
+        assert cv2.imwrite(str(i / f"{side}16.png"), im.astype(np.uint16) * 257)  # full-range 16 bits
+        assert cv2.imwrite(str(i / f"{side}f.tiff"), im.astype(np.float32))
     _photometric_folder(i / "ps")
     _photometric_folder(i / "ps_black", black=True)
     (_photometric_folder(i / "ps_empty_lights") / "light_directions.txt").write_text("")
@@ -572,7 +591,8 @@ def _invoke(argv, monkeypatch=None, stubs=(), env=None):
 
 
 def assert_one_line_exit_2(result, expect=()):
-    """The contract's error shape: exit code 2, exactly one stderr line, ``error: ...``, no traceback."""
+    """The contract's error shape: exit code 2, exactly one stderr line, ``error: ...``, no traceback, in the
+    command line's words (:func:`api_words`)."""
     assert result.exception is None or isinstance(result.exception, SystemExit), repr(result.exception)
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert result.exit_code == 2, (result.exit_code, result.stderr, result.stdout)
@@ -580,6 +600,42 @@ def assert_one_line_exit_2(result, expect=()):
     assert "Traceback" not in result.stderr + result.stdout
     for word in expect:
         assert word in lines[0], (word, lines[0])
+    assert api_words(lines[0]) == [], lines[0]
+
+
+#: Python keyword arguments (``memory_budget=``, ``trusted=True``, ``value_range=(``) and numpy's ``usecols``
+_API_ASSIGNMENT = re.compile(r"(?<![\w./-])[a-z][a-z0-9]*(?:_[a-z0-9]+)*=(?:True|False|None|\(|(?=[\s,;.)]|$))"
+                             r"|\busecols\b")
+
+
+def _option_names() -> set[str]:
+    """The Python names of every command's options that a flag spells differently (``max_disparity``)."""
+    import typer.main
+
+    names, todo = set(), [typer.main.get_command(app)]
+    while todo:
+        command = todo.pop()
+        todo.extend(getattr(command, "commands", {}).values())
+        names |= {p.name for p in command.params if "_" in (p.name or "") and any(o.startswith("-") for o in p.opts)}
+    return names
+
+
+OPTION_NAMES = _option_names()
+
+
+def api_words(line: str) -> list[str]:
+    """The Python API's words in an error line (paths aside): keyword arguments, and options' Python names."""
+    text = " ".join(t for t in line.split() if "/" not in t)
+    found = _API_ASSIGNMENT.findall(text)
+    return found + sorted(n for n in OPTION_NAMES if re.search(rf"(?<![\w.-]){n}(?![\w-])", text))
+
+
+def test_api_words_are_found():
+    assert api_words("error: max_disparity (5) must be greater than min_disparity (5)") == [
+        "max_disparity", "min_disparity"]
+    assert api_words("error: pass trusted=True; sbs=True, --sbs; raise memory_budget= of match(); usecols") == [
+        "trusted=True", "sbs=True", "memory_budget=", "usecols", "memory_budget"]
+    assert api_words("error: --max-disparity (5) in /tmp/max_disparity/bit_depth.png; fx=0.5") == []
 
 
 def _registered() -> set[str]:
@@ -617,8 +673,13 @@ def test_bad_input_is_one_line_exit_2_before_the_work_and_leaves_nothing(row, in
     env = {k: v.format(**places) for k, v in row.env}
     before = _listing(inputs)
     stubs = WORK[row.command] if row.before_work else ()
-    result = _invoke(argv, monkeypatch, stubs, env)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = _invoke(argv, monkeypatch, stubs, env)
     assert_one_line_exit_2(result, row.expect)
+    shown = [w for w in caught if not issubclass(w.category, (DeprecationWarning, PendingDeprecationWarning,
+                                                                ImportWarning, ResourceWarning))]
+    assert not shown, f"would print on stderr too: {[str(w.message) for w in shown]}"
     assert _listing(out) == [], f"left behind: {_listing(out)}"
     assert _listing(inputs) == before
     if read_only is not None and read_only != Path("/sys"):

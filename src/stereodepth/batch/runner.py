@@ -96,7 +96,7 @@ def _load(item: dict, max_disparity: int | None, min_disparity: int):
     cal = read_calib(it.calib) if it.calib else None
     if max_disparity is None:
         if cal is None or cal.ndisp is None:
-            raise InvalidInputError(f"{it.name}: no disparity range: pass max_disparity (-D) or a calib with ndisp")
+            raise InvalidInputError(f"{it.name}: no disparity range: pass max_disparity or a calib with ndisp")
         max_disparity = int(cal.ndisp) - 1
     return left, right, max_disparity, min_disparity, gt, cal
 
@@ -237,7 +237,7 @@ def run(inputs: list[str | os.PathLike], output: str | os.PathLike, *, preset: s
         missing = [i.name for i in items if i.dataset is None and i.calib is None]
         if missing:
             raise InvalidInputError(f"no disparity range for {missing[0]} (and {len(missing) - 1} more): pass "
-                                    "max_disparity (-D / --max-disparity) or a calib column with ndisp")
+                                    "max_disparity or a calib column with ndisp")
     extra = (f"{toml}\nrange={max_disparity},{min_disparity}\ndense={dense}\nbudget={memory_budget},{tiling}"
              f"\nviz={viz}\ndepth={depth}\nmethod={method},{weights}")
     digests = {i.name: checksum(i, extra) for i in items}

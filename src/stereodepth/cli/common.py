@@ -49,7 +49,11 @@ def quiet_libraries() -> None:
 
 
 def guarded(fn: F) -> F:
-    """Decorate a command so that a StereoDepthError (or a bad file) exits with one line and code 2, no traceback."""
+    """Decorate a command so that a StereoDepthError (or a bad file) exits with one line and code 2, no traceback;
+    the message in the command's flags, not the Python API's parameter names (:mod:`.words`)."""
+    from .words import flag_names, in_flags
+
+    flags = flag_names(fn)
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -57,7 +61,7 @@ def guarded(fn: F) -> F:
         try:
             return fn(*args, **kwargs)
         except StereoDepthError as exc:
-            raise fail(str(exc)) from None
+            raise fail(in_flags(str(exc), flags)) from None
         except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
             raise fail(f"{exc.strerror}: {exc.filename}") from None
         except KeyboardInterrupt:

@@ -46,6 +46,8 @@ def photometric_command(
                                 "image; keep their sum below 1")
     check_output_folder(output, "--output")
     check_input_file(intrinsics, "--K")
+    import warnings
+
     import numpy as np
 
     from ..active import photometric as ps
@@ -61,11 +63,16 @@ def photometric_command(
     K = None
     if intrinsics is not None:
         try:
-            K = np.loadtxt(intrinsics, dtype=np.float64)
+            with warnings.catch_warnings():  # numpy warns on a file without numbers; the error below says it
+                warnings.simplefilter("ignore", UserWarning)
+                K = np.loadtxt(intrinsics, dtype=np.float64, ndmin=2)
         except (OSError, ValueError) as exc:
-            raise InvalidInputError(f"cannot read K from {intrinsics}: {exc}") from None
+            raise InvalidInputError(f"cannot read --K {intrinsics}: {exc}") from None
+        if K.size == 0:
+            raise InvalidInputError(f"--K {intrinsics} holds no numbers; give a 3x3 matrix, 3 numbers per line")
         if K.shape != (3, 3):
-            raise InvalidInputError(f"{intrinsics} must hold a 3x3 matrix, got shape {K.shape}")
+            raise InvalidInputError(f"--K {intrinsics} must hold a 3x3 matrix (3 lines of 3 numbers), got "
+                                    f"{K.shape[0]} line(s) of {K.shape[1]}")
         if not np.isfinite(K).all():
             raise InvalidInputError(f"{intrinsics} holds NaN or infinite values; give a finite 3x3 matrix")
         if K[0, 0] <= 0 or K[1, 1] <= 0:
