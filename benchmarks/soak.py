@@ -9,13 +9,16 @@ Daemon phase: ``--commands`` N commands (default 1000) from ``--clients`` (4) th
 one, no file nobody asked for; the daemon's RSS sampled every 0.2 s, "flat" when the median of the last tenth of
 the run is within 10 % of the median of the second tenth (the first is warm-up).
 
-Batch phase: ``--pairs`` M small synthetic pairs (default 500) in left/ + right/, ``batch --workers 2``, one
-worker process SIGKILLed every ``--kill-every`` seconds (30). Checked: the exit code (0), one manifest record per
-pair, all ``done``, one readable output per pair, nothing else; the RSS of the batch process (scheduler and
-nannies; the workers restart, so their RSS is only reported as a peak).
+Batch phase: ``--pairs`` M synthetic pairs (default 500) of ``--pair-size`` (360x480, so that each takes about a
+second with the ``default`` preset and ``-D 64``, and 500 of them several minutes: kills at 30 s must land) in
+left/ + right/, ``batch --workers 2``, one worker process SIGKILLed every ``--kill-every`` seconds (30). Checked:
+the exit code (0), one manifest record per pair, all ``done``, one readable output per pair, nothing else, at least
+3 kills (else the run was too short to show anything); the RSS of the batch process (scheduler and nannies; the
+workers restart, so their RSS is only reported as a peak). A batch still running after ``--batch-timeout`` s is
+stopped (SIGTERM) and reported as a hang.
 
     python benchmarks/soak.py                                  # full size: 1000 commands, 500 pairs
-    python benchmarks/soak.py --commands 60 --pairs 40 --kill-every 10   # a small trial
+    python benchmarks/soak.py --commands 60 --pairs 40 --kill-every 10 --pair-size 120x160   # a small trial
 """
 
 from __future__ import annotations
@@ -38,12 +41,14 @@ import psutil
 
 from stereodepth.io import read_pfm, write_image
 
-SIZE = (40, 56)  # small pairs: the soak is about the plumbing, not the matching
+SIZE = (40, 56)  # the daemon's pair: small, the daemon phase is about the plumbing, not the matching
+BATCH_SIZE = (360, 480)
+BATCH_DISPARITIES = 64
 
 
-def _pair(folder: Path, name: str, seed: int) -> tuple[Path, Path]:
+def _pair(folder: Path, name: str, seed: int, size: tuple[int, int] = SIZE) -> tuple[Path, Path]:
     rng = np.random.default_rng(seed)
-    h, w = SIZE
+    h, w = size
     texture = rng.integers(0, 256, (h, w + 8), dtype=np.uint8)
     shift = 3 + seed % 4
     left, right = folder / "left" / f"{name}.png", folder / "right" / f"{name}.png"
@@ -199,24 +204,35 @@ def _worker_pids(batch_pid: int) -> list[int]:
     return workers
 
 
-def batch_phase(root: Path, pairs: int, kill_every: float, workers: int) -> dict:
+def batch_phase(root: Path, pairs: int, kill_every: float, workers: int, size: tuple[int, int] = BATCH_SIZE,
+                timeout: float = 3600.0) -> dict:
     folder = root / "batch-in"
     for i in range(pairs):
-        _pair(folder, f"p{i:05d}", i)
+        _pair(folder, f"p{i:05d}", i, size)
     out = root / "batch-out"
     env = {**os.environ, "STEREODEPTH_NO_DAEMON": "1"}
-    cmd = [sys.executable, "-m", "stereodepth", "batch", str(folder), "-o", str(out), "-D", "16", "--preset", "fast",
-           "--workers", str(workers), "--threads-per-worker", "1", "--retries", "3"]
+    cmd = [sys.executable, "-m", "stereodepth", "batch", str(folder), "-o", str(out), "-D", str(BATCH_DISPARITIES),
+           "--preset", "default", "--workers", str(workers), "--threads-per-worker", "1", "--retries", "3"]
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, env=env, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # stdout to a file: the progress bar of a long run must not fill a pipe nobody reads until the end
+    log = open(root / "batch-stdout.txt", "w+")
+    proc = subprocess.Popen(cmd, env=env, cwd=root, stdout=log, stderr=subprocess.PIPE, text=True)
     sampler, tree = RssSampler(proc.pid), RssSampler(proc.pid, tree=True)
     sampler.start()
     tree.start()
-    kills = 0
+    kills, hung = 0, False
+    errors: list[str] = []
+    reader = threading.Thread(target=lambda: errors.extend(proc.stderr), daemon=True)
+    reader.start()
     while proc.poll() is None:
         try:
-            proc.wait(timeout=kill_every)
+            proc.wait(timeout=min(kill_every, max(0.1, timeout - (time.perf_counter() - t0))))
         except subprocess.TimeoutExpired:
+            if time.perf_counter() - t0 >= timeout:
+                hung = True
+                proc.terminate()
+                proc.wait(timeout=120)
+                break
             victims = _worker_pids(proc.pid)
             if victims:
                 try:
@@ -224,8 +240,10 @@ def batch_phase(root: Path, pairs: int, kill_every: float, workers: int) -> dict
                     kills += 1
                 except ProcessLookupError:
                     pass
-    stdout, stderr = proc.communicate()
+    reader.join(timeout=30)
     wall = time.perf_counter() - t0
+    log.close()
+    stderr = "".join(errors)
     for s in (sampler, tree):
         s.stop.set()
         s.join()
@@ -236,8 +254,12 @@ def batch_phase(root: Path, pairs: int, kill_every: float, workers: int) -> dict
     names = [r.get("name") for r in records]
     want = {f"p{i:05d}" for i in range(pairs)}
     outputs = {p.stem for p in out.glob("*.pfm")}
-    unreadable = sum(1 for name in outputs & want if read_pfm(out / f"{name}.pfm").shape != SIZE)
-    return {"pairs": pairs, "exit": proc.returncode, "wall_s": wall, "kills": kills,
+    unreadable = sum(1 for name in outputs & want if read_pfm(out / f"{name}.pfm").shape != size)
+    times = [r["time_s"] for r in records if r.get("status") == "done" and r.get("time_s") is not None]
+    restarts = sum(line.count("Restarting worker") for line in errors)
+    return {"pairs": pairs, "size": size, "exit": proc.returncode, "wall_s": wall, "kills": kills, "hung": hung,
+            "median_pair_s": statistics.median(times) if times else float("nan"), "nanny_restarts": restarts,
+            "stderr_lines": len(errors),
             "records": len(records), "duplicated": len(names) - len(set(names)),
             "not_done": sum(1 for r in records if r.get("status") != "done"),
             "lost": sorted(want - outputs)[:10], "lost_count": len(want - outputs),
@@ -257,8 +279,10 @@ def _table(daemon: dict | None, batch: dict | None) -> str:
                     f"{r['first_mib']:.0f} -> {r['last_mib']:.0f} ({r['growth_pct']:+.1f} %) | {r['peak_mib']:.0f} |")
     if batch:
         r = batch["rss"]
-        rows.append(f"| batch (scheduler process; workers restart) | {batch['pairs']} pairs, {batch['kills']} workers "
-                    f"killed | {batch['wall_s']:.0f} | exit {batch['exit']} (want 0) | {batch['lost_count']} | "
+        h, w = batch["size"]
+        rows.append(f"| batch (scheduler process; workers restart) | {batch['pairs']} pairs of {w}x{h} (median "
+                    f"{batch['median_pair_s']:.2f} s each), {batch['kills']} workers killed | {batch['wall_s']:.0f} | "
+                    f"exit {batch['exit']} (want 0) | {batch['lost_count']} | "
                     f"{batch['duplicated']} / {len(batch['unexpected'])} | {r['first_mib']:.0f} -> "
                     f"{r['last_mib']:.0f} ({r['growth_pct']:+.1f} %) | {r['peak_mib']:.0f} "
                     f"(with workers {batch['tree_peak_mib']:.0f}) |")
@@ -272,14 +296,22 @@ def main() -> int:
     ap.add_argument("--pairs", type=int, default=500, help="batch pairs (0 = skip the phase)")
     ap.add_argument("--kill-every", type=float, default=30.0, help="seconds between two killed batch workers")
     ap.add_argument("--workers", type=int, default=2, help="batch --workers")
+    ap.add_argument("--pair-size", default=f"{BATCH_SIZE[0]}x{BATCH_SIZE[1]}", help="batch pairs' HxW")
+    ap.add_argument("--batch-timeout", type=float, default=3600.0, help="seconds before a batch counts as hung")
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder (its path is printed)")
     args = ap.parse_args()
     if args.commands < 0 or args.pairs < 0 or args.clients < 1 or args.kill_every <= 0 or args.workers < 1:
         ap.error("sizes must be >= 0, --clients and --workers >= 1, --kill-every > 0")
+    try:
+        size = tuple(int(v) for v in args.pair_size.lower().split("x"))
+        assert len(size) == 2 and min(size) >= 16
+    except (ValueError, AssertionError):
+        ap.error(f"--pair-size takes HxW (each >= 16), got {args.pair_size!r}")
     root = Path(tempfile.mkdtemp(prefix="stereodepth-soak-"))
     try:
         daemon = daemon_phase(root, args.commands, args.clients) if args.commands else None
-        batch = batch_phase(root, args.pairs, args.kill_every, args.workers) if args.pairs else None
+        batch = (batch_phase(root, args.pairs, args.kill_every, args.workers, size, args.batch_timeout)
+                 if args.pairs else None)
     finally:
         if args.keep:
             print(f"kept {root}")
@@ -304,6 +336,12 @@ def main() -> int:
                             f"unreadable {batch['unreadable']}; {batch['stderr_tail']}")
         if not batch["rss"]["growth_pct"] <= 10:
             problems.append(f"batch RSS grew {batch['rss']['growth_pct']:.1f} %")
+        if batch["hung"]:
+            problems.append(f"batch still running after {args.batch_timeout:.0f} s: stopped")
+        if batch["kills"] < 3:
+            problems.append(f"batch: only {batch['kills']} kill(s) landed; too short a run to show anything")
+        print(f"batch: {batch['nanny_restarts']} worker restarts by the nannies, {batch['stderr_lines']} stderr "
+              f"lines; last: {batch['stderr_tail'][:200]}")
     for p in problems:
         print("PROBLEM:", p)
     return 1 if problems else 0

@@ -2,7 +2,7 @@ import cv2
 import numpy as np
 import pytest
 
-from stereodepth.errors import InvalidInputError
+from stereodepth.errors import InvalidInputError, StereoDepthError
 from stereodepth.geometry import Camera, undistort_rectify_map
 from stereodepth.geometry.camera import distort_normalized, undistort_normalized
 
@@ -89,3 +89,35 @@ def test_bad_distortion_and_points_are_rejected():
         Camera(K).unproject(np.zeros((3, 3)))
     with pytest.raises(InvalidInputError, match="behind the camera"):
         Camera(K).project(np.array([[0.0, 0.0, -1.0]]))
+
+
+@pytest.mark.parametrize("value, words", [
+    (np.eye(3)[:2], ["must be a 3x3 matrix", "(2, 3)"]),
+    ([[500.0, 0, 16], [0, np.nan, 12], [0, 0, 1]], ["holds nan at [1, 1]", "(and 0 more", "finite 3x3"]),
+    ([[np.inf, 0, 16], [0, np.nan, 12], [0, 0, 1]], ["holds inf at [0, 0]", "(and 1 more"]),
+])
+def test_a_matrix_check_says_whether_the_shape_or_a_value_is_wrong(value, words):
+    from stereodepth.geometry.camera import as_intrinsics
+
+    with pytest.raises(InvalidInputError) as info:
+        as_intrinsics(value)
+    for word in words:
+        assert word in str(info.value)
+    if "nan" in str(info.value) or "inf" in str(info.value):
+        assert "got shape" not in str(info.value)  # it said "got shape (3, 3)" for a NaN
+
+
+def test_nan_in_a_scene_camera_is_named_as_such(tmp_path):
+    import json
+
+    from stereodepth.mvs.scene_json import read_scene_json
+
+    view = {"name": "a.png", "K": [[100.0, 0, 20], [0, 100.0, 15], [0, 0, 1]], "R": np.eye(3).tolist(),
+            "t": [0.0, 0.0, 0.0], "size": [40, 30]}
+    bad = dict(view, name="b.png", R=[[1.0, 0, 0], [0, float("nan"), 0], [0, 0, 1]])
+    for name in ("a.png", "b.png"):
+        cv2.imwrite(str(tmp_path / name), np.zeros((30, 40), np.uint8))
+    (tmp_path / "scene.json").write_text(json.dumps({"images": ".", "views": [view, bad]}))
+    with pytest.raises(StereoDepthError) as info:
+        read_scene_json(tmp_path / "scene.json")
+    assert "R holds nan at [1, 1]" in str(info.value) and "got shape" not in str(info.value)

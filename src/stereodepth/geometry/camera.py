@@ -35,11 +35,23 @@ def as_distortion(dist) -> np.ndarray:
     return out
 
 
+def as_finite_matrix(value, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """``value`` as a float64 array of ``shape`` with finite entries; InvalidInputError names which of the two
+    it is not (a wrong shape, or NaN / infinity at an entry)."""
+    a = np.asarray(value, dtype=np.float64)
+    text = "x".join(map(str, shape))
+    if a.shape != shape:
+        raise InvalidInputError(f"{name} must be a {text} matrix, got shape {a.shape}")
+    bad = np.argwhere(~np.isfinite(a))
+    if len(bad):
+        raise InvalidInputError(f"{name} holds {a[tuple(bad[0])]} at {list(map(int, bad[0]))} (and {len(bad) - 1} "
+                                f"more NaN or infinite entries); give a finite {text} matrix")
+    return a
+
+
 def as_intrinsics(K) -> np.ndarray:
     """Check a 3x3 intrinsic matrix (finite, positive focal lengths, last row 0 0 1) and return it as float64."""
-    K = np.asarray(K, dtype=np.float64)
-    if K.shape != (3, 3) or not np.isfinite(K).all():
-        raise InvalidInputError(f"K must be a finite 3x3 matrix, got shape {K.shape}")
+    K = as_finite_matrix(K, (3, 3), "K")
     if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:
         raise InvalidInputError(f"K must be upper triangular with positive focal lengths and last row [0 0 1]; got {K.tolist()}")
     return K

@@ -11,15 +11,12 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InvalidInputError
-from .camera import as_points2d
+from .camera import as_finite_matrix, as_points2d
 from .fundamental import homogeneous
 
 
 def as_fundamental(F) -> np.ndarray:
-    F = np.asarray(F, dtype=np.float64)
-    if F.shape != (3, 3) or not np.isfinite(F).all():
-        raise InvalidInputError(f"F must be a finite 3x3 matrix, got shape {F.shape}")
-    return F
+    return as_finite_matrix(F, (3, 3), "F")
 
 
 def epipolar_lines(F: npt.ArrayLike, points: npt.ArrayLike, image: int) -> np.ndarray:

@@ -11,8 +11,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import InvalidInputError
-from .camera import as_intrinsics
+from .camera import as_finite_matrix, as_intrinsics
 from .fundamental import canonical, check_matches
 
 
@@ -48,9 +47,7 @@ def essential_from_fundamental(F: npt.ArrayLike, K1: npt.ArrayLike, K2: npt.Arra
 
 def decompose_essential(E: npt.ArrayLike) -> list[tuple[np.ndarray, np.ndarray]]:
     """The four (R, t) candidates of E, with det R = +1 and |t| = 1."""
-    E = np.asarray(E, dtype=np.float64)
-    if E.shape != (3, 3) or not np.isfinite(E).all():
-        raise InvalidInputError(f"E must be a finite 3x3 matrix, got shape {E.shape}")
+    E = as_finite_matrix(E, (3, 3), "E")
     U, _, Vt = np.linalg.svd(E)
     if np.linalg.det(U) < 0:
         U = -U

@@ -20,14 +20,11 @@ import numpy.typing as npt
 
 from ..depth import disparity_to_point_map
 from ..errors import InvalidInputError
-from .camera import as_points2d
+from .camera import as_finite_matrix, as_points2d
 
 
 def as_projection(P, name: str) -> np.ndarray:
-    P = np.asarray(P, dtype=np.float64)
-    if P.shape != (3, 4) or not np.isfinite(P).all():
-        raise InvalidInputError(f"{name} must be a finite 3x4 projection matrix, got shape {P.shape}")
-    return P
+    return as_finite_matrix(P, (3, 4), f"{name} (a projection matrix)")
 
 
 def triangulate_dlt(P1: npt.ArrayLike, P2: npt.ArrayLike, pts1: npt.ArrayLike, pts2: npt.ArrayLike) -> np.ndarray:

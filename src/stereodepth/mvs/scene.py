@@ -22,13 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidInputError
-from ..geometry.camera import Camera
+from ..geometry.camera import Camera, as_finite_matrix
 
 
 def _rotation(R, name: str) -> np.ndarray:
-    R = np.asarray(R, dtype=np.float64)
-    if R.shape != (3, 3) or not np.isfinite(R).all():
-        raise InvalidInputError(f"{name}: R must be a finite 3x3 matrix, got shape {R.shape}")
+    R = as_finite_matrix(R, (3, 3), f"{name}: R")
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
         raise InvalidInputError(f"{name}: R is not a rotation (RRᵀ != I or det < 0): {np.round(R, 6).tolist()}")
     return R
