@@ -375,6 +375,8 @@ ROWS: list[Row] = [
         "output under a file": (["{s}", "-o", "{i}/afile/m"], ["is a file"]),
         "read-only folder": (["{s}", "-o", "{ro}/m"], []),
         "min views above the views": (["{s}", "-o", "{o}/m", "--min-views", "9"], ["--min-views"]),
+        "depth range far from the scene": (["{s}", "-o", "{o}/m", "--depth-range", "100,200"],
+                                           ["no source view", "100..200", "--depth-range"], False),
         "scale 0": (["{s}", "-o", "{o}/m", "--scale", "0"], ["scale"]),
         "views 0": (["{s}", "-o", "{o}/m", "--views", "0"], ["--views"]),
     }),

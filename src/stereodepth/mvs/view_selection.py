@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, StereoDepthError
 from .scene import Scene
 
 
@@ -100,8 +100,13 @@ def select_source_views(scene: Scene, ref: int, k: int = 5, min_angle: float = 1
     per_point, sees = point_scores(scene, ref, min_angle, max_angle)
     candidates = [int(i) for i in np.flatnonzero(per_point.sum(axis=1) > 0)]
     if not candidates:
-        raise InvalidInputError(f"view {scene.views[ref].name} has no source view: no other view overlaps it "
-                                f"with a baseline (triangulation angle >= {min_angle} degrees)")
+        try:
+            near, far = scene.depth_range_of(ref)
+            where = f" (at depths {near:g}..{far:g} without sparse points: check depth_range)"
+        except StereoDepthError:
+            where = ""
+        raise InvalidInputError(f"view {scene.views[ref].name} has no source view: no other view sees its scene "
+                                f"points with a baseline (triangulation angle >= {min_angle} degrees){where}")
     chosen: list[int] = []
     seen_by = np.zeros(per_point.shape[1])
     while candidates and len(chosen) < k:
