@@ -140,3 +140,19 @@ def test_the_watch_gives_up_only_after_its_timeout_without_any_worker():
     clock[0] = 30.5
     with pytest.raises(batch_cluster.NoWorkerError, match="no Dask worker for 30 s"):
         watch.check()
+
+
+def test_a_pair_run_on_a_worker_drops_only_distributeds_cancellation_warnings(tmp_path):
+    import logging
+
+    log = logging.getLogger("distributed.worker.state_machine")
+    log.filters = [f for f in log.filters if f is not batch_cluster._drop_cancelled_instruction]
+    run([_pairs(tmp_path, 1)], tmp_path / "out", max_disparity=8, workers=0)  # process_item, as a worker runs it
+    assert batch_cluster._drop_cancelled_instruction in log.filters
+
+    def record(message):
+        return logging.LogRecord(log.name, logging.WARNING, "x", 1, message, None, None)
+
+    assert not log.filter(record("Async instruction for <Task cancelled name=\"execute('stereodepth-item-p0')\" "
+                                 "coro=<Worker.execute() done>> ended with CancelledError"))
+    assert log.filter(record("Compute Failed"))  # everything else still shows

@@ -48,6 +48,20 @@ def _drop_sync_cancel_error(record) -> bool:
     return not (isinstance(exc, NameError) and "cancel" in record.getMessage() and "sync" in record.getMessage())
 
 
+def _drop_cancelled_instruction(record) -> bool:
+    """Logging filter: False for a worker's "Async instruction for <Task cancelled ...> ended with CancelledError",
+    which distributed logs for each pair still running when the batch is interrupted (Ctrl-C, SIGTERM): the
+    interrupt itself is the news."""
+    return "ended with CancelledError" not in record.getMessage()
+
+
+def quiet_worker() -> None:
+    """In a worker process (from the first item it runs): drop distributed's cancellation warnings."""
+    log = logging.getLogger("distributed.worker.state_machine")
+    if _drop_cancelled_instruction not in log.filters:
+        log.addFilter(_drop_cancelled_instruction)
+
+
 def connect(scheduler: str | None, workers: int | None, threads_per_worker: int):
     """(client, cluster): a client of the scheduler at ``scheduler`` (cluster None), or of a new LocalCluster of
     ``workers`` processes (default: cores / threads) x ``threads_per_worker`` threads."""
@@ -134,4 +148,5 @@ class Watch:
             pass
 
 
-__all__ = ["ClusterStartError", "NoWorkerError", "SchedulerError", "Watch", "connect", "local_cluster"]
+__all__ = ["ClusterStartError", "NoWorkerError", "SchedulerError", "Watch", "connect", "local_cluster",
+           "quiet_worker"]

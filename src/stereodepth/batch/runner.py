@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Callable
 
 from ..errors import InvalidInputError, StereoDepthError
 from ..io.checksum import sha256_file
-from .cluster import ClusterStartError, NoWorkerError, SchedulerError, Watch
+from .cluster import ClusterStartError, NoWorkerError, SchedulerError, Watch, quiet_worker
 from .cluster import _drop_sync_cancel_error, connect as _connect  # noqa: F401 - batch.video and mvs use these
 from .inputs import Item, checksum, find_items
 from .manifest import MANIFEST, append_record, is_done, read_manifest, write_manifest
@@ -115,6 +115,7 @@ def process_item(item: dict, config: str, out_dir: str, digest: str, max_dispari
     record with ``"final": True``; any other failure raises (the caller retries).
     """
     t0 = time.perf_counter()
+    quiet_worker()
     try:
         return _process(item, config, out_dir, digest, max_disparity, min_disparity, dense, memory_budget, viz,
                         tiling, depth, method, weights)
