@@ -75,7 +75,7 @@ CASES: dict[str, tuple[list[str], list[str]]] = {
     "nan_in_float_image": (["match", "{i}/nan.tiff", "{i}/float_right.tiff", "-o", "{o}/d.pfm", "-D", "20"],
                            ["NaN"]),
     "max_not_above_min": (["match", "{i}/left.png", "{i}/right.png", "-o", "{o}/d.pfm", "-D", "5",
-                           "--min-disparity", "5"], ["max_disparity (5)", "min_disparity (5)"]),
+                           "--min-disparity", "5"], ["--max-disparity (5)", "--min-disparity (5)"]),
     "range_wider_than_image": (["match", "{i}/left.png", "{i}/right.png", "-o", "{o}/d.pfm", "-D", "200"],
                                ["wider than the image", "96 px"]),
     "unknown_preset": (["match", "{i}/left.png", "{i}/right.png", "-o", "{o}/d.pfm", "-D", "20",
