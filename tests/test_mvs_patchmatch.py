@@ -27,13 +27,19 @@ def test_patchmatch_recovers_slanted_planes(planes):
     assert _within(planes, 2, res.depth, 0.005) > 0.93
     assert _within(planes, 2, res.depth, 0.02) > 0.96
     # normals of the wall (upper left corner, far from the card) agree with the rendered plane within 5 degrees
-    wall_n = planes.Rs[2] @ np.array([-0.15, 1.0, 0.0]) / np.hypot(1, 0.15)
+    # (5.3 degrees with the checker window and 2 trials; the full settings' 5 is tested below)
+    assert _wall_normal_error(planes, res) < 6
+    again = patchmatch_view(scene, 2, [0, 1, 3, 4], FAST)
+    np.testing.assert_array_equal(res.depth, again.depth)  # deterministic
+
+
+def _wall_normal_error(r, res):
+    """Median angle (degrees) between the wall's rendered normal and the normals of view 2's upper left corner."""
+    wall_n = r.Rs[2] @ np.array([-0.15, 1.0, 0.0]) / np.hypot(1, 0.15)
     wall_n = -wall_n if wall_n[2] > 0 else wall_n
     corner = res.normal[5:20, 5:30].reshape(-1, 3)
     corner = corner[np.isfinite(corner).all(axis=1)]
-    assert np.median(np.degrees(np.arccos(np.clip(corner @ wall_n, -1, 1)))) < 5
-    again = patchmatch_view(scene, 2, [0, 1, 3, 4], FAST)
-    np.testing.assert_array_equal(res.depth, again.depth)  # deterministic
+    return np.median(np.degrees(np.arccos(np.clip(corner @ wall_n, -1, 1))))
 
 
 def _window_leaves_every_source(r, i, margin):
@@ -79,7 +85,7 @@ def test_patchmatch_scene_geometric_pass():
 
 
 def test_best_k_mean_leaves_out_unseen_and_occluded_sources():
-    from stereodepth.mvs.patchmatch_kernels import INVALID, OCCLUSION_GAP, UNSEEN, best_k_mean
+    from stereodepth.mvs.patchmatch_cost import INVALID, OCCLUSION_GAP, UNSEEN, best_k_mean
 
     assert OCCLUSION_GAP == 0.3
     assert best_k_mean(np.array([0.3, 0.1, 0.25, 0.9]), 2) == pytest.approx(0.175)  # the two least
@@ -94,7 +100,8 @@ def test_shiftable_windows_fix_creases_and_occluding_edges():
     # shiftable-window pass judges those pixels on their own side (measured 0.900 / 0.899 without it)
     r = box_sphere_scene(n_views=5, size=(128, 96))
     scene = as_scene(r)
-    shifted = PatchMatchParams(**{**FAST.__dict__, "shifted_passes": 1})
+    # at the settings the pass was measured with: the full window, all 4 trials
+    shifted = PatchMatchParams(**{**FAST.__dict__, "shifted_passes": 1, "window_pattern": "full", "trials": 4})
     for i, src in ((2, [0, 1, 3, 4]), (0, [1, 2, 3, 4])):
         res = patchmatch_view(scene, i, src, shifted)
         assert _within(r, i, res.depth, 0.005) > 0.915
@@ -115,6 +122,35 @@ def test_patchmatch_bad_input(planes):
         patchmatch_view(scene, 2, [1], PatchMatchParams(shifted_passes=-1))
     with pytest.raises(InvalidInputError, match="agree"):
         patchmatch_view(scene, 2, [1], PatchMatchParams(agree=float("nan")))
+    with pytest.raises(InvalidInputError, match="window_pattern"):
+        patchmatch_view(scene, 2, [1], PatchMatchParams(window_pattern="sparse"))
+    with pytest.raises(InvalidInputError, match="trials"):
+        patchmatch_view(scene, 2, [1], PatchMatchParams(trials=3))
+
+
+def test_checker_window_keeps_half_the_samples_corners_and_centre():
+    full = PatchMatchParams(window_pattern="full")
+    checker = PatchMatchParams()
+    for size, radius, n_full, n_checker in [((320, 240), 3, 49, 25), ((768, 512), 5, 36, 18)]:
+        f, c = full.offsets(size), checker.offsets(size)
+        assert len(f) == n_full and len(c) == n_checker
+        assert {tuple(o) for o in c} <= {tuple(o) for o in f}
+        assert np.abs(c).max() == radius  # the same extent
+        # no two checker samples are grid neighbours along a row or column
+        step = full.window(size)[1]
+        pairs = {(a[0] - b[0], a[1] - b[1]) for a in c for b in c}
+        assert (0, step) not in pairs and (step, 0) not in pairs
+    c = {tuple(o) for o in checker.offsets((320, 240))}
+    assert {(0, 0), (-3, -3), (-3, 3), (3, -3), (3, 3)} <= c
+
+
+def test_full_window_and_all_trials_still_recover_planes(planes):
+    # the settings before the checker window and the 2-trial refinement (benchmarks/RESULTS.md)
+    scene = as_scene(planes)
+    res = patchmatch_view(scene, 2, [0, 1, 3, 4], PatchMatchParams(**{**FAST.__dict__, "window_pattern": "full",
+                                                                       "trials": 4}))
+    assert _within(planes, 2, res.depth, 0.005) > 0.93
+    assert _wall_normal_error(planes, res) < 5
 
 
 def test_window_follows_the_image_size_unless_given():

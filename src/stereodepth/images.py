@@ -172,16 +172,18 @@ def prepare_pair(left: np.ndarray, right: np.ndarray, *, bit_depth: int | None =
     return _apply_scale(left, lo, hi), _apply_scale(right, lo, hi)
 
 
-def to_gray(image: np.ndarray, *, weights: Literal["bt601", "mean"] = "bt601") -> np.ndarray:
+def to_gray(image: np.ndarray, *, weights: Literal["bt601", "mean"] = "bt601",
+            value_range: tuple[float, float] | None = None) -> np.ndarray:
     """Return a float32 gray image on the 8-bit scale: the package's one gray conversion.
 
     ``weights="bt601"`` (default): ITU-R BT.601 luma Y = 0.299 R + 0.587 G + 0.114 B, what the two-view costs match
     on. ``weights="mean"``: the plain channel mean (R + G + B) / 3, which the multi-view photo-consistency and PatchMatch
-    Stereo's gradient term use. An image of other than 3 channels takes the mean either way.
+    Stereo's gradient term use. An image of other than 3 channels takes the mean either way. ``value_range``: as
+    in :func:`to_float` (e.g. ``(0, 1)`` for float images on [0, 1]).
     """
     if weights not in ("bt601", "mean"):
         raise InvalidInputError(f"gray weights must be 'bt601' or 'mean', got {weights!r}")
-    f = to_float(image)
+    f = to_float(image, value_range=value_range)
     if f.ndim == 2:
         return f
     if f.shape[2] == 3 and weights == "bt601":

@@ -89,11 +89,11 @@ def dense_key(scene: Scene, method: str, n_sources: int, depth_range=None, **par
     from .workspace import code_version, scene_key
 
     if method == "patchmatch":
-        from . import patchmatch, patchmatch_kernels
+        from . import patchmatch, patchmatch_cost, patchmatch_kernels
 
         opts = dataclasses.asdict(patchmatch_params(n_sources, None, **params))
         opts.pop("memory_budget")
-        modules = [patchmatch, patchmatch_kernels]
+        modules = [patchmatch, patchmatch_cost, patchmatch_kernels]
     elif method == "planesweep":
         from . import plane_sweep
 

@@ -68,6 +68,14 @@ class PatchMatchParams:
             benchmarks/RESULTS.md); shift_diagonals: also shift along the diagonals (no better on the box);
             agree: a pixel takes part where a neighbour's plane predicts its depth more than this relative
             difference away (default 0.01; 0.002 moves more pixels for no gain, 0.02 fewer and loses some).
+        window_pattern: "checker" (default) samples one colour of the window grid's checkerboard (corners and
+            centre included: half the samples over the same extent), "full" all of it. trials: random
+            refinements per pixel and iteration after the first ``full_trials`` (default 1) photometric
+            iterations, which try 4 (a fresh plane, a perturbed depth, a perturbed normal, both): 4, or 2 (default:
+            the fresh plane and both). Both defaults cut the work per view to about 0.4 for about half a point
+            within 1 % on fountain-P11 (benchmarks/speed_mvs.py, RESULTS.md "Multi-view PatchMatch, 3x").
+        converged: a neighbour's plane within this relative depth of the pixel's own (and 1 - cos of the normal
+            angle) is not tried (default 1e-7: only the same plane).
         seed: random seed (default 0).
         memory_budget: bytes for the per-view arrays (default: the package's).
     """
@@ -87,6 +95,10 @@ class PatchMatchParams:
     shifted_passes: int = 0
     shift_diagonals: bool = False
     agree: float = 0.01
+    converged: float = 1e-7
+    trials: int = 2
+    full_trials: int = 1
+    window_pattern: str = "checker"
     seed: int = 0
     memory_budget: int | None = None
 
@@ -97,6 +109,16 @@ class PatchMatchParams:
             return radius, min(self.step, radius)
         return radius, 1 if radius <= 3 else 2
 
+    def offsets(self, size: tuple[int, int]) -> np.ndarray:
+        """The window's sample offsets (n, 2) int64 as (dy, dx) for a view of ``size``: the grid of
+        :meth:`window`, all of it (``window_pattern`` "full") or the samples of one checkerboard colour, corners
+        and centre included ("checker": half the samples over the same extent)."""
+        radius, step = self.window(size)
+        grid = np.arange(-radius, radius + 1, step)
+        i, j = np.meshgrid(np.arange(len(grid)), np.arange(len(grid)), indexing="ij")
+        keep = np.ones(i.shape, bool) if self.window_pattern == "full" else (i + j) % 2 == 0
+        return np.ascontiguousarray(np.stack([grid[i[keep]], grid[j[keep]]], axis=1).astype(np.int64))
+
     def check(self) -> None:
         if self.n_sources < 1 or not 1 <= self.best_k:
             raise InvalidInputError(f"n_sources and best_k must be >= 1, got {self.n_sources}, {self.best_k}")
@@ -105,6 +127,10 @@ class PatchMatchParams:
             raise InvalidInputError(f"need radius >= step >= 1, got radius={self.radius}, step={self.step}")
         if self.iterations < 1 or self.geometric_iterations < 0 or self.shifted_passes < 0:
             raise InvalidInputError("iterations must be >= 1, geometric_iterations and shifted_passes >= 0")
+        if self.trials not in (2, 4) or self.full_trials < 0:
+            raise InvalidInputError(f"trials must be 2 or 4 and full_trials >= 0, got {self.trials}, {self.full_trials}")
+        if self.window_pattern not in ("full", "checker"):
+            raise InvalidInputError(f"window_pattern must be 'full' or 'checker', got {self.window_pattern!r}")
         if not self.agree >= 0:
             raise InvalidInputError(f"agree must be >= 0, got {self.agree}")
 
@@ -113,7 +139,9 @@ def estimate_bytes(scene: Scene, ref: int, n_sources: int, radius: int, step: in
     """Bytes the PatchMatch of one view allocates: weights, state, the source images and depth maps."""
     w, h = scene.views[ref].size
     n_win = len(range(-radius, radius + 1, step)) ** 2
-    per_pixel = 4 * (n_win + 2 + 6) + 4 * 3
+    # float32 weights and window statistics; float64 depth, normal, cost, photometric cost; int32 stamps; the
+    # float32 results
+    per_pixel = 4 * (n_win + 3) + 8 * (1 + 3 + 1 + 1) + 4 + 4 * 5
     src = sum(v.size[0] * v.size[1] for v in scene.views) / len(scene) * n_sources * 8
     return int(h * w * per_pixel + src)
 
@@ -159,7 +187,8 @@ def patchmatch_view(scene: Scene, ref: int, sources: list[int], params: PatchMat
     ``min_texture``), for a later pass to start from; by default pixels over ``max_cost`` or under
     ``min_texture`` are NaN.
     """
-    from . import patchmatch_kernels as K
+    from . import patchmatch_kernels as pmk
+    from .patchmatch_cost import CostConfig, CostData, bilateral_weights
 
     params.check()
     if not sources:
@@ -182,42 +211,49 @@ def patchmatch_view(scene: Scene, ref: int, sources: list[int], params: PatchMat
     h, w = ref_img.shape
     geo = source_depths is not None
     src = _Sources(scene, ref, sources, grays, source_depths)
-    best_k = min(params.best_k, len(sources))
-    n_win = len(range(-radius, radius + 1, step)) ** 2
-    weights = np.empty((h, w, n_win), np.float32)
-    mean = np.empty((h, w), np.float32)
-    std = np.empty((h, w), np.float32)
-    sig_s = float(params.sigma_spatial or radius)
-    K.bilateral_weights(ref_img, radius, step, sig_s, params.sigma_color, weights, mean, std)
-    Kr = view.K.copy()
-    Kri = np.linalg.inv(Kr)
+    window = params.offsets(view.size)
+    weights = np.empty((h, w, len(window)), np.float32)
+    wsum, mean, std = (np.empty((h, w), np.float32) for _ in range(3))
+    bilateral_weights(ref_img, window, float(params.sigma_spatial or radius), params.sigma_color, weights, wsum,
+                      mean, std)
+    data = CostData(ref=ref_img, window=window, weights=weights, wsum=wsum, mean=mean, std=std, Kr=view.K.copy(),
+                    Kri=np.linalg.inv(view.K), A=src.A, b=src.b, srcs=src.srcs, sizes=src.sizes,
+                    src_depth=src.depth, Rr=src.Rr, tr=src.tr, Ks=src.Ks, Ksi=src.Ksi)
+    config = CostConfig(radius=radius, best_k=min(params.best_k, len(sources)), geo=geo,
+                        lam=float(params.lam), max_err=float(params.max_error))
     inv_near, inv_far = 1.0 / near, 1.0 / far
     if init is None:
         depth = np.empty((h, w), np.float64)
         normal = np.empty((h, w, 3), np.float64)
-        K.initialise(params.seed, inv_near, inv_far, Kri, depth, normal)
+        pmk.initialise(params.seed, inv_near, inv_far, data.Kri, depth, normal)
     else:
         depth = np.where(np.isfinite(init.depth), init.depth, np.sqrt(near * far)).astype(np.float64)
         normal = np.where(np.isfinite(init.normal), init.normal, np.array([0.0, 0.0, -1.0])).astype(np.float64)
     cost = np.empty((h, w), np.float64)
-    common = (ref_img, weights, mean, std, Kri, src.A, src.b, src.srcs, src.sizes, radius, step,
-              best_k, geo, src.depth, src.Rr, src.tr, src.Ks, src.Ksi, Kr, params.lam, params.max_error)
-    K.initial_costs(depth, normal, cost, *common)
+    photo = np.full((h, w), np.inf)  # with geometric consistency: the photometric cost of each pixel's plane
+    pmk.initial_costs(depth, normal, cost, photo, data, config)
+    changed = np.full((h, w), pmk.UNCHANGED, np.int32)
+    evals = np.zeros(h, np.int64)
     n_iter = params.geometric_iterations if geo else params.iterations
     for it in range(n_iter):
-        perturb = 0.5 ** (it + (params.iterations if geo else 0) + 1)
+        settings = pmk.PassConfig(seed=params.seed, inv_near=inv_near, inv_far=inv_far,
+                                  iteration=it + (100 if geo else 0),
+                                  perturb=0.5 ** (it + (params.iterations if geo else 0) + 1),
+                                  converged=float(params.converged),
+                                  trials=4 if it < params.full_trials and not geo else params.trials)
         for colour in (0, 1):
-            K.red_black_pass(colour, it + (100 if geo else 0), params.seed, inv_near, inv_far, perturb, depth,
-                             normal, cost, *common, OFFSETS)
+            pmk.red_black_pass(colour, 2 * it + colour, depth, normal, cost, photo, changed, evals, data, config,
+                               settings, OFFSETS)
     shifts = _shifts(radius, params.shift_diagonals)
     moved = np.zeros((h, w), np.uint8)
     if not unfiltered:  # the last pass: a later one starts from these planes
         for _ in range(params.shifted_passes):
-            K.shifted_window_pass(depth.copy(), normal.copy(), depth, normal, cost, moved, shifts, params.agree,
-                                  *common, OFFSETS)
-    if geo or moved.any():  # judge the result photometrically
-        photo = (*common[:12], False, *common[13:])
-        K.final_costs(depth, normal, cost, moved, shifts, *photo)
+            pmk.shifted_window_pass(depth.copy(), normal.copy(), depth, normal, cost, moved, shifts, params.agree,
+                                    data, config, OFFSETS)
+    if moved.any():  # judge the result photometrically
+        pmk.final_costs(depth, normal, cost, moved, shifts, data, config._replace(geo=False))
+    elif geo:  # the red-black passes kept the photometric cost of every plane
+        cost = photo
     cost[std < params.min_texture] = np.inf
     depth = depth.astype(np.float32)
     normal = normal.astype(np.float32)

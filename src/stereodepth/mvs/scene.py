@@ -243,7 +243,9 @@ def check_depth_range(depth_range) -> tuple[float, float]:
 
 
 def gray_image(image: np.ndarray) -> np.ndarray:
-    """An image as float32 gray in [0, 1] (the mean of its channels)."""
-    scale = 65535.0 if image.dtype == np.uint16 else 255.0 if image.dtype == np.uint8 else 1.0
-    img = image.astype(np.float64) / scale
-    return np.ascontiguousarray(img if img.ndim == 2 else img.mean(axis=2)).astype(np.float32)
+    """An image as float32 gray in [0, 1]: :func:`stereodepth.images.to_gray`'s channel mean, with float images
+    read on [0, 1] and integer ones on their full scale."""
+    from ..images import to_gray
+
+    value_range = (0.0, 1.0) if image.dtype.kind == "f" else None
+    return to_gray(image, weights="mean", value_range=value_range) / np.float32(255)
