@@ -224,3 +224,15 @@ def test_triangulated_features_lie_on_the_surface():
     assert np.median(rel) < 0.003 and np.mean(rel < 0.02) > 0.9
     near, far = with_sparse_points(scene).depth_range_of(1, margin=0.0)
     assert 0.95 * r.depths[1].min() < near < far < 1.05 * r.depths[1].max()
+
+
+def test_gray_image_is_the_channel_mean_on_0_1_for_every_dtype():
+    from stereodepth.mvs.scene import gray_image
+
+    rgb = np.array([[[255, 0, 0], [30, 60, 90]]], np.uint8).repeat(8, axis=0).repeat(4, axis=1)
+    want = np.array([85.0, 60.0], np.float32).repeat(4)[None].repeat(8, axis=0) / 255
+    for img in (rgb, rgb.astype(np.uint16) * 257, rgb.astype(np.float32) / 255, rgb.astype(np.float64) / 255):
+        g = gray_image(img)
+        assert g.dtype == np.float32 and g.shape == (8, 8)
+        np.testing.assert_allclose(g, want, atol=1e-6)
+    np.testing.assert_allclose(gray_image(rgb[:, :, 1]), rgb[:, :, 1] / 255, atol=1e-7)
