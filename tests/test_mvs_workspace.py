@@ -29,7 +29,9 @@ def scene():
 
 
 @pytest.mark.parametrize("method,kw,depth,normal,cloud,n", [
-    ("patchmatch", {}, "78d061917a57d8c2", "cc9b40fa832d2763", "8859aa38df62cf29", 3049),
+    # re-pinned for issue 25's checker window and 2 trials (main before it: 78d061917a57d8c2, cc9b40fa832d2763,
+    # 8859aa38df62cf29, 3049 points)
+    ("patchmatch", {}, "0b8b6805569e45e9", "484f772d32a4ac9d", "da8ce164e1ca52e9", 2764),
     ("planesweep", {"n_depths": 64}, "8d8fa016d5be1642", "aabd4b724ae259b1", "9ea15ca65460037e", 3644),
 ])
 def test_outputs_identical_to_main(scene, tmp_path, method, kw, depth, normal, cloud, n):
