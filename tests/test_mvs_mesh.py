@@ -93,13 +93,24 @@ def test_read_ply_mesh_errors(tmp_path, data, message):
         read_ply_mesh(tmp_path / "bad.ply")
 
 
-def test_mvs_mesh_writes_a_mesh_on_the_scene(scene_dir, tmp_path):
+def test_mvs_mesh_writes_a_mesh_on_the_scene(scene_dir, tmp_path, monkeypatch):
     pytest.importorskip("pycolmap")
+    from stereodepth.cli import common
+
+    shown = []
+
+    class Spy(common.progress_bar):  # the meshing phase is announced (a spinner on a terminal)
+        def __enter__(self):
+            shown.append(self.description)
+            return super().__enter__()
+
+    monkeypatch.setattr("stereodepth.cli.mvs.progress_bar", Spy)
     folder, r = scene_dir
     out = tmp_path / "out"
     res = CliRunner().invoke(app, ["mvs", str(folder), "-o", str(out), "--views", "3", "--mesh", "--mesh-depth", "7",
                                    "--mesh-trim", "0"])
     assert res.exit_code == 0, res.output
+    assert shown == ["Poisson meshing (octree depth 7)"]
     v, tri = read_ply_mesh(out / "mesh.ply")
     assert len(tri) > 100
     # the mesh lies on the rendered planes: its vertices seen from view 1 sit at the rendered depth (median)

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Optional
 
 import typer
 
 from ..errors import InvalidInputError
-from .common import check_rerun, console, guarded, rerun_connect_option, rerun_option, rerun_url_option
+from .common import (check_rerun, console, guarded, progress_bar, rerun_connect_option, rerun_option,
+                     rerun_url_option)
 
 
 @guarded
@@ -158,7 +160,9 @@ def run_dense(scene, output: Path, method: str, views: int, rng, min_views: int,
                 log_scene(log, scene, result.depths, result.cloud)
                 for stage_name, seconds in result.seconds.items():
                     log.timing(stage_name, seconds)
-        write_outputs(scene, result, output, mesh_depth=mesh_depth, mesh_trim=mesh_trim)
+        meshing = progress_bar(f"Poisson meshing (octree depth {mesh_depth})") if mesh_depth else nullcontext()
+        with meshing:  # a spinner with the elapsed time on a terminal: the mesher reports no progress of its own
+            write_outputs(scene, result, output, mesh_depth=mesh_depth, mesh_trim=mesh_trim)
     console.print(f"{len(result.cloud)} fused points; depth maps {result.seconds['depth']:.1f} s, fusion "
                   f"{result.seconds['fusion']:.1f} s; wrote {output}", highlight=False, soft_wrap=True)
 
