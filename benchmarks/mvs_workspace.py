@@ -33,12 +33,16 @@ DATA = (Path(os.environ.get("STEREODEPTH_DATA", Path(__file__).resolve().parents
 
 
 def _child(cmd: list[str]) -> tuple[int, float, float]:
-    """Run ``cmd``; return (exit code, wall seconds, peak RSS in MB)."""
+    """Run ``cmd``; return (exit code, wall seconds, peak RSS in MB). Its CPU seconds go to ``CPU[-1]``."""
     env = {**os.environ, "STEREODEPTH_NO_DAEMON": "1"}
     t = time.perf_counter()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL)
     _, status, usage = os.wait4(proc.pid, 0)
+    CPU.append(usage.ru_utime + usage.ru_stime)
     return os.waitstatus_to_exitcode(status), time.perf_counter() - t, usage.ru_maxrss / 1024
+
+
+CPU: list[float] = []
 
 
 def _done(out: Path) -> int:
@@ -69,6 +73,7 @@ def resume(args) -> None:
         base = [sys.executable, "-m", "stereodepth", "mvs", str(args.data), "--scale", str(args.scale)]
         code, cold, _ = _child(base + ["-o", str(tmp / "cold")])
         assert code == 0, "the uninterrupted run failed"
+        cold_cpu = CPU[-1]
         rows = []
         # "warm": the feature points that set the depth range are already in OUT/.work (as in a rerun), so T and
         # T_r time the dense stage, fusion and the outputs only
@@ -78,10 +83,11 @@ def resume(args) -> None:
                 if warm:
                     (folder / ".work").mkdir(parents=True)
                     shutil.copy(tmp / "cold" / ".work" / "sparse.npz", folder / ".work" / "sparse.npz")
-            t = cold
+            t, t_cpu = cold, cold_cpu
             if warm:
                 code, t, _ = _child(base + ["-o", str(whole)])
                 assert code == 0, "the uninterrupted run failed"
+                t_cpu = CPU[-1]
             else:
                 whole = tmp / "cold"
             code = _killed(base + ["-o", str(killed)], killed, args.kill_after)
@@ -89,13 +95,15 @@ def resume(args) -> None:
             first = len(list(killed.glob(".work/first/*.npz")))
             code2, rerun, _ = _child(base + ["-o", str(killed)])
             assert code2 == 0, "the rerun failed"
-            rows.append((warm, t, code, first, done, rerun, _maps(whole) == _maps(killed)))
+            rows.append((warm, t, code, first, done, rerun, _maps(whole) == _maps(killed), t_cpu, CPU[-1]))
         print("| scale | feature points cached | uninterrupted T (s) | killed (exit) | view passes written at the kill "
-              "(photometric, geometric) | rerun T_r (s) | T_r / T | maps byte-identical |")
-        print("|---|---|---|---|---|---|---|---|")
-        for warm, t, code, first, done, rerun, same in rows:
+              "(photometric, geometric) | rerun T_r (s) | T_r / T | CPU s, uninterrupted and rerun | CPU ratio "
+              "| maps byte-identical |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        for warm, t, code, first, done, rerun, same, t_cpu, r_cpu in rows:
             print(f"| {args.scale} | {'yes' if warm else 'no'} | {t:.1f} | after {args.kill_after} of 22 ({code}) "
-                  f"| {first}, {done} | {rerun:.1f} | {rerun / t:.2f} | {same} |")
+                  f"| {first}, {done} | {rerun:.1f} | {rerun / t:.2f} | {t_cpu:.0f}, {r_cpu:.0f} "
+                  f"| {r_cpu / t_cpu:.2f} | {same} |")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -121,10 +129,10 @@ def rss(args) -> None:
         w, h = 1536 * args.scale, 1024 * args.scale
         cache = int((tmp / "cache.txt").read_text()) / 2 ** 20
         print("| size | views | --memory-budget | photometric iterations | peak RSS (MB) | cache peak (MB) "
-              "| wall (s) |")
-        print("|---|---|---|---|---|---|---|")
+              "| wall (s) | CPU (s) |")
+        print("|---|---|---|---|---|---|---|---|")
         print(f"| {w:.0f}x{h:.0f} | {args.views} | {args.memory_budget} | {args.iterations} | {peak:.0f} | {cache:.0f} "
-              f"| {wall:.0f} |")
+              f"| {wall:.0f} | {CPU[-1]:.0f} |")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
