@@ -198,14 +198,19 @@ def as_channels(image: np.ndarray) -> np.ndarray:
     return f[:, :, None] if f.ndim == 2 else f
 
 
-def validate_pair(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Validate both views of a rectified pair: each a usable image, and both of the same size and channel count."""
+def validate_same_size(left: np.ndarray, right: np.ndarray) -> None:
+    """Validate both views of a pair, rectified or raw: each a usable image, and both of the same size."""
     validate_image(left, "left image")
     validate_image(right, "right image")
     if left.shape[:2] != right.shape[:2]:
         raise InvalidInputError(
             f"left and right images differ in size: {left.shape[1]}x{left.shape[0]} vs "
-            f"{right.shape[1]}x{right.shape[0]}; a rectified pair has the same size")
+            f"{right.shape[1]}x{right.shape[0]}; both views of a pair must have the same size")
+
+
+def validate_pair(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Validate both views of a rectified pair: each a usable image, and both of the same size and channel count."""
+    validate_same_size(left, right)
     cl = 1 if left.ndim == 2 else left.shape[2]
     cr = 1 if right.ndim == 2 else right.shape[2]
     if cl != cr:

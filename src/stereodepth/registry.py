@@ -277,39 +277,34 @@ class Registry(Mapping[str, E], Generic[E]):
         return f"<{self.stage} registry: {', '.join(self.builtin_names())}>"
 
 
-class _FunctionView(Mapping[str, Callable[..., Any]]):
-    """name -> function, resolved on lookup; read-only (register through the registry)."""
+class _RegistryView(Mapping[str, Any]):
+    """A read-only mapping over a registry's names; a subclass says what a lookup returns."""
 
     def __init__(self, registry: Registry):
         self._registry = registry
-
-    def __getitem__(self, name: str) -> Callable[..., Any]:
-        return self._registry[name].load()
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._registry)
 
     def __len__(self) -> int:
         return len(self._registry)
+
+
+class _FunctionView(_RegistryView, Mapping[str, Callable[..., Any]]):
+    """name -> function, resolved on lookup; read-only (register through the registry)."""
+
+    def __getitem__(self, name: str) -> Callable[..., Any]:
+        return self._registry[name].load()
 
     def __repr__(self) -> str:
         return f"<read-only view of the {self._registry.stage} registry>"
 
 
-class _PresetView(Mapping[str, Mapping[str, Any]]):
+class _PresetView(_RegistryView, Mapping[str, Mapping[str, Any]]):
     """name -> preset configuration; each lookup returns a fresh copy, so the registered preset cannot change."""
-
-    def __init__(self, registry: Registry):
-        self._registry = registry
 
     def __getitem__(self, name: str) -> dict[str, Any]:
         return copy.deepcopy(dict(self._registry[name].config))
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._registry)
-
-    def __len__(self) -> int:
-        return len(self._registry)
 
     def __repr__(self) -> str:
         return f"<read-only view of the preset registry: {', '.join(self._registry.builtin_names())}>"

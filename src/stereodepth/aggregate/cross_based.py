@@ -79,6 +79,7 @@ def _pass_horizontal(cost, count, arms_l, arms_r, d_min, out_sum, out_count):
 
 @njit(cache=True, parallel=True)
 def _pass_vertical(cost, count, arms_l, arms_r, d_min, out_sum, out_count):
+    # the mirror of _pass_horizontal along y (why two kernels: the comment above _pass_horizontal)
     h, w, n = cost.shape
     for x in prange(w):
         pre = np.zeros((h + 1, n), np.float64)

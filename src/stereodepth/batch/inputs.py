@@ -29,6 +29,7 @@ class Item:
     """One pair of a batch: files (``left``, ``right``, optional ``calib``) or a discovered dataset scene
     (``dataset`` and the :class:`~stereodepth.datasets.discover.SceneRef` fields)."""
 
+    # optional fields, alike in shape only to io.middlebury.MiddleburyCalib's: a different record
     name: str
     left: str | None = None
     right: str | None = None

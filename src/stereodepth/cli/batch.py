@@ -8,9 +8,9 @@ from typing import List, Optional
 
 import typer
 
-from ..registry import presets
-from .common import (check_output_folder, check_rerun, console, guarded, parse_size, rerun_connect_option,
-                     rerun_option, rerun_url_option)
+from .common import (check_output_folder, check_rerun, config_option, console, guarded, min_disparity_option,
+                     network_method_option, parse_size, preset_option, rerun_connect_option, rerun_option,
+                     rerun_url_option, swap_option)
 
 # dask, the pipeline and the runner are imported in the command (``stereodepth --help`` stays fast).
 
@@ -28,14 +28,15 @@ def batch_command(
     output: Path = typer.Option(..., "-o", "--output", help="Output folder: <name>.pfm per pair, manifest.jsonl."),
     max_disparity: Optional[int] = typer.Option(None, "--max-disparity", "-D",
                                                 help="Largest disparity (default: the dataset's, or calib ndisp-1)."),
-    min_disparity: int = typer.Option(0, "--min-disparity", help="Smallest disparity searched."),
-    preset: str = typer.Option("default", "--preset", "-p", help=f"One of: {', '.join(presets.builtin_names())}."),
-    config: Optional[Path] = typer.Option(None, "--config", help="Pipeline configuration (TOML); overrides --preset."),
-    cost: Optional[str] = typer.Option(None, "--cost", help="Swap the matching cost."),
-    aggregation: Optional[str] = typer.Option(None, "--aggregation", help="Swap the aggregation."),
-    optimizer: Optional[str] = typer.Option(None, "--optimizer", help="Swap the optimizer."),
-    method: str = typer.Option("pipeline", "--method", help="pipeline (--preset / --config), mccnn (the mccnn "
-                               "preset) or a network: psmnet, gcnet, raft (needs the learned extra)."),
+    # the pipeline's options, the same as `match`'s: typer takes one parameter per option, so both list them; each
+    # is defined once in cli/common.py
+    min_disparity: int = min_disparity_option(),
+    preset: str = preset_option(),
+    config: Optional[Path] = config_option(),
+    cost: Optional[str] = swap_option("cost"),
+    aggregation: Optional[str] = swap_option("aggregation"),
+    optimizer: Optional[str] = swap_option("optimizer"),
+    method: str = network_method_option(),
     weights: Optional[str] = typer.Option(None, "--weights", help="Network weights: a registry name or a checkpoint "
                                           "file every worker can read."),
     dense: bool = typer.Option(False, "--dense", help="Fill holes so that every pixel has a disparity."),

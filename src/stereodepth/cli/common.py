@@ -165,6 +165,41 @@ def rerun_url_option():
                         "rerun+http://10.0.0.2:9876/proxy (implies --rerun-connect).")
 
 
+# The options of the commands that run the stereo pipeline (match, batch, demo): one definition of each, so that
+# their help texts say the same thing. typer reads an option from its own parameter of the command, so each command
+# still lists the parameters one by one.
+_SWAPPED = {"cost": "the matching cost (e.g. census, ad, zncc)", "aggregation": "the aggregation (e.g. box, none)",
+            "optimizer": "the optimizer (e.g. sgm, wta)"}
+
+
+def preset_option():
+    """The ``--preset NAME`` option: a registered pipeline preset (default ``default``)."""
+    from ..registry import presets
+
+    return typer.Option("default", "--preset", "-p", help=f"One of: {', '.join(presets.builtin_names())}.")
+
+
+def config_option():
+    """The ``--config FILE.toml`` option: a pipeline configuration that replaces the preset."""
+    return typer.Option(None, "--config", help="Pipeline configuration (TOML); overrides --preset.")
+
+
+def swap_option(stage: str):
+    """The ``--cost`` / ``--aggregation`` / ``--optimizer NAME`` option: that stage's method swapped for another."""
+    return typer.Option(None, f"--{stage}", help=f"Swap {_SWAPPED[stage]}.")
+
+
+def min_disparity_option():
+    """The ``--min-disparity N`` option (default 0)."""
+    return typer.Option(0, "--min-disparity", help="Smallest disparity searched.")
+
+
+def network_method_option():
+    """The ``--method`` option of the commands that run either the pipeline or a stereo network."""
+    return typer.Option("pipeline", "--method", help="pipeline (--preset / --config), mccnn (the mccnn preset) or a "
+                        "network: psmnet, gcnet, raft (needs the learned extra).")
+
+
 def check_rerun(path: Optional[Path], connect: bool = False, url: Optional[str] = None) -> Optional[str]:
     """Check ``--rerun`` / ``--rerun-connect`` / ``--rerun-url`` before any work (the extra, a file or a viewer,
     a writable ``.rrd``, a Rerun address); return the URL to stream to, or None."""

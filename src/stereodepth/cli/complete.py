@@ -70,6 +70,8 @@ def complete_command(
     image: Path = typer.Option(..., "--image", "-i", help="The (left) image the depth belongs to."),
     output: Path = typer.Option(..., "-o", "--output", help="The dense depth, a .pfm file (NaN = no depth)."),
     right: Optional[Path] = typer.Option(None, "--right", "-r", help="The right image: LiDAR-guided stereo."),
+    # --calib, --velo-to-cam and --method, --max-disparity below are alike in shape only (typer options whose help
+    # spans lines): four different settings, each its own typer parameter
     calib: Optional[Path] = typer.Option(None, "--calib", "-c",
                                          help="Middlebury calib.txt or a KITTI calib file (P0..P3; R0_rect and "
                                               "Tr_velo_to_cam for LiDAR points)."),
@@ -77,6 +79,7 @@ def complete_command(
                                                help="KITTI raw calib_velo_to_cam.txt (R, T), with "
                                                     "calib_cam_to_cam.txt as --calib."),
     camera: int = typer.Option(2, "--camera", help="KITTI camera of the image (its P; the right view is the next)."),
+    # alike in shape only to --calib and --velo-to-cam above (see there)
     method: Optional[str] = typer.Option(None, "--method", "-m",
                                          help="guided, ip-basic, ip-basic-multiscale or stereo (default: stereo "
                                               "with --right, else guided)."),

@@ -7,14 +7,13 @@ from pathlib import Path
 
 import typer
 
-from ..registry import presets
-from .common import check_output_folder, console, guarded
+from .common import check_output_folder, console, guarded, preset_option
 
 
 @guarded
 def demo_command(
     out: Path = typer.Option(Path("demo_out"), "--out", help="Folder for the results."),
-    preset: str = typer.Option("default", "--preset", "-p", help=f"One of: {', '.join(presets.builtin_names())}."),
+    preset: str = preset_option(),
 ) -> None:
     """Match the Motorcycle pair (Middlebury 2014, shipped by scikit-image) and score it against its GT.
 

@@ -50,6 +50,7 @@ def middlebury_table(disp: np.ndarray, gt: np.ndarray, mask: np.ndarray | None =
 
 @guarded
 def eval_command(
+    # alike in shape only to `rectify`'s parameters (cli/geometry.py): two input files, then options of their own
     disparity: Path = typer.Argument(..., help="Estimated disparity (.pfm, .png KITTI, .npy)."),
     gt: Path = typer.Argument(..., help="Ground-truth disparity (.pfm, .png KITTI, .npy)."),
     mask: Optional[Path] = typer.Option(None, "--mask", help="Middlebury mask PNG (255 nonocc, 128 occluded)."),

@@ -69,6 +69,7 @@ def calibrate(
 
 @guarded
 def rectify(
+    # alike in shape only to `eval`'s parameters (cli/evaluate.py): two input files, then options of their own
     left: Path = typer.Argument(..., help="Raw left image."),
     right: Path = typer.Argument(..., help="Raw right image."),
     rig_file: Optional[Path] = typer.Option(None, "--rig", help="Rig from `calibrate` (.yaml) or KITTI calib_cam_to_cam.txt."),

@@ -9,9 +9,9 @@ from typing import TYPE_CHECKING, Optional
 import typer
 
 from ..errors import InvalidInputError
-from ..registry import presets
-from .common import (check_input_file, check_output_file, check_rerun, console, guarded, load_scipy_blas_directly,
-                     parse_size, progress_bar, rerun_connect_option, rerun_option, rerun_url_option)
+from .common import (check_input_file, check_output_file, check_rerun, config_option, console, guarded,
+                     load_scipy_blas_directly, min_disparity_option, network_method_option, parse_size, preset_option,
+                     progress_bar, rerun_connect_option, rerun_option, rerun_url_option, swap_option)
 
 if TYPE_CHECKING:
     from ..pipeline import Pipeline
@@ -42,12 +42,14 @@ def match_command(
     output: Path = typer.Option(..., "-o", "--output", help="Disparity output: .pfm, .png (KITTI 16-bit) or .npy."),
     max_disparity: Optional[int] = typer.Option(None, "--max-disparity", "-D",
                                                 help="Largest disparity searched (default: calib ndisp - 1)."),
-    min_disparity: int = typer.Option(0, "--min-disparity", help="Smallest disparity searched."),
-    preset: str = typer.Option("default", "--preset", "-p", help=f"One of: {', '.join(presets.builtin_names())}."),
-    config: Optional[Path] = typer.Option(None, "--config", help="Pipeline configuration (TOML); overrides --preset."),
-    cost: Optional[str] = typer.Option(None, "--cost", help="Swap the matching cost (e.g. census, ad, zncc)."),
-    aggregation: Optional[str] = typer.Option(None, "--aggregation", help="Swap the aggregation (e.g. box, none)."),
-    optimizer: Optional[str] = typer.Option(None, "--optimizer", help="Swap the optimizer (e.g. sgm, wta)."),
+    # the pipeline's options, the same as `batch`'s: typer takes one parameter per option, so both list them; each
+    # is defined once in cli/common.py
+    min_disparity: int = min_disparity_option(),
+    preset: str = preset_option(),
+    config: Optional[Path] = config_option(),
+    cost: Optional[str] = swap_option("cost"),
+    aggregation: Optional[str] = swap_option("aggregation"),
+    optimizer: Optional[str] = swap_option("optimizer"),
     downscale: Optional[int] = typer.Option(None, "--downscale", help="Match the pair shrunk by this factor."),
     bit_depth: Optional[int] = typer.Option(None, "--bit-depth",
                                             help="Significant bits of 16-bit images (e.g. 12; default 16)."),
@@ -63,11 +65,11 @@ def match_command(
                                        "a colour bar, and with --gt the error map (docs/cli.md)."),
     gt: Optional[Path] = typer.Option(None, "--gt", help="Ground-truth disparity (PFM, KITTI PNG, NPY) for the "
                                       "--viz error map and its share off by > 2 px."),
+    # the Rerun options of every command that logs to Rerun (one typer parameter each; defined in cli/common.py)
     rerun: Optional[Path] = rerun_option(),
     rerun_connect: bool = rerun_connect_option(),
     rerun_url: Optional[str] = rerun_url_option(),
-    method: str = typer.Option("pipeline", "--method", help="pipeline (--preset / --config), mccnn (the mccnn "
-                               "preset) or a network: psmnet, gcnet, raft (needs the learned extra)."),
+    method: str = network_method_option(),
     weights: Optional[str] = typer.Option(None, "--weights", help="Network weights: a registry name (see "
                                           "`stereodepth weights list`) or a checkpoint file."),
     device: str = typer.Option("cpu", "--device", help="Where a network runs: cpu or cuda."),

@@ -15,6 +15,7 @@ from .common import (check_rerun, console, guarded, progress_bar, rerun_connect_
 
 @guarded
 def mvs_command(
+    # alike in shape only to `sfm`'s head (an input folder, the output folder, a method choice; cli/sfm.py)
     scene_path: Path = typer.Argument(..., metavar="SCENE", help="Scene folder (COLMAP, Strecha, Middlebury *_par.txt, scene.json) or file."),
     output: Path = typer.Option(..., "-o", "--output", help="Output folder, also the resumable workspace "
                                 "(depth/, normal/, cameras/, fused.ply, depth_montage.png; docs/mvs.md)."),

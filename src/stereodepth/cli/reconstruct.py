@@ -49,6 +49,7 @@ def reconstruct_command(
                                           "many processes."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dense views on the Dask scheduler at this "
                                             "address; OUT must be on a folder every worker can reach."),
+    # the Rerun options of every command that logs to Rerun (one typer parameter each; defined in cli/common.py)
     rerun: Optional[Path] = rerun_option(),
     rerun_connect: bool = rerun_connect_option(),
     rerun_url: Optional[str] = rerun_url_option(),

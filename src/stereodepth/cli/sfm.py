@@ -12,6 +12,7 @@ from .common import check_output_folder, console, guarded
 
 @guarded
 def sfm_command(
+    # alike in shape only to `mvs`'s head (an input folder, the output folder, a method choice; cli/mvs.py)
     images: Path = typer.Argument(..., metavar="IMAGES", help="Folder of photos (jpg, png, tif...), at least 2."),
     output: Path = typer.Option(..., "-o", "--output", help="Output folder: sparse/ (COLMAP binary model), "
                                 "database.db, sfm_top_view.png, sfm_summary.json, images (a link to IMAGES)."),

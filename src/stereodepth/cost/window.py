@@ -93,13 +93,10 @@ def zncc(left: np.ndarray, right: np.ndarray, max_disparity: int, min_disparity:
     """1 - ZNCC over a (width, height) window, summed over channels, float32 in [0, 2 C].
 
     Parameters:
-        left, right: the rectified pair, same shape, gray or colour, on the 8-bit scale (see
-            :mod:`stereodepth.images`); left is the reference.
-        max_disparity, min_disparity: the inclusive integer disparity range searched, px; ``min_disparity`` default 0.
         window: (width, height) of the correlation window, odd sides, px. Default (5, 5).
         eps: windows whose standard deviation product is at most ``eps`` (squared 8-bit levels) are textureless and
             cost 1. Default 1e-3.
-        memory_budget: bytes the volume and its working copies may take (default 4 GiB); checked before allocating.
+        left, right, max_disparity, min_disparity, memory_budget: as in :func:`sum_of_absolute_differences`.
 
     Returns:
         float32 :class:`~stereodepth.cost.CostVolume` (H, W, D), ``sum_c (1 - rho_c)`` in [0, 2 C].

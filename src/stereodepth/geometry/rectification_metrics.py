@@ -22,6 +22,8 @@ import numpy.typing as npt
 from .rectification import Rectification, ViewWarp
 
 
+# VerticalError and Distortion are alike in shape only: two records of different figures (of the pair, of one
+# view), each a few fields and their as_dict for reports.
 @dataclass(frozen=True)
 class VerticalError:
     """|Δy| statistics (px) over ``count`` matches."""
@@ -35,6 +37,7 @@ class VerticalError:
         return asdict(self)
 
 
+# alike in shape only to VerticalError (see above it)
 @dataclass(frozen=True)
 class Distortion:
     """One view's distortion figures (see the module docstring)."""

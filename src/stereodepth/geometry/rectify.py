@@ -16,7 +16,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import InvalidInputError
-from ..images import validate_image
+from ..images import validate_same_size
 from .features import match_features
 from .rectification import Rectification
 from .rectification_metrics import VerticalError, vertical_error
@@ -85,12 +85,7 @@ def rectify_pair(left: np.ndarray, right: np.ndarray, rig: StereoRig | None = No
     (at least 8 matches); the default is polar when an epipole lies inside the images (``epipole_inside``),
     else loop-zhang. ``threshold``: the RANSAC Sampson distance in pixels.
     """
-    validate_image(left, "left image")
-    validate_image(right, "right image")
-    if left.shape[:2] != right.shape[:2]:
-        raise InvalidInputError(
-            f"left is {left.shape[1]}x{left.shape[0]} and right {right.shape[1]}x{right.shape[0]}; "
-            f"both views of a pair must have the same size")
+    validate_same_size(left, right)
     size = (left.shape[1], left.shape[0])
     auto = method is None
     method = method or ("fusiello" if rig is not None else "loop-zhang")

@@ -31,6 +31,7 @@ class MiddleburyCalib:
     ``cam0`` (3x3 float64) and ``baseline`` are required; ``doffs`` defaults to 0; other fields may be None.
     """
 
+    # optional fields, alike in shape only to batch.inputs.Item's: a different record
     cam0: np.ndarray
     cam1: np.ndarray | None = None
     doffs: float = 0.0

@@ -272,12 +272,9 @@ def colmap_stereo_fusion(folder, kind: str = "geometric", min_pixels: int = 5, d
     if min_pixels < 1:
         raise InvalidInputError(f"min_pixels must be >= 1, got {min_pixels}")
     pycolmap = require_pycolmap()
-    options = pycolmap.StereoFusionOptions()
-    options.min_num_pixels = int(min_pixels)
-    options.max_depth_error = float(depth_tolerance)
-    options.max_normal_error = float(normal_tolerance)
-    options.max_reproj_error = float(reprojection_tolerance)
-    options.num_threads = int(threads)
+    options = pycolmap.StereoFusionOptions(min_num_pixels=int(min_pixels), max_depth_error=float(depth_tolerance),
+                                           max_normal_error=float(normal_tolerance),
+                                           max_reproj_error=float(reprojection_tolerance), num_threads=int(threads))
     out = folder / "fused.ply"
     pycolmap.stereo_fusion(out, folder, "COLMAP", input_type=kind, options=options, output_type="ply")
     if not out.is_file():

@@ -25,6 +25,9 @@ def _check(view: View, array: np.ndarray, channels: int, what: str) -> np.ndarra
     return a.astype(np.float32, copy=False)
 
 
+# DepthMap and NormalMap are alike in shape (a view, its checked array, the view's name) but stay two types: the
+# workspaces and the COLMAP dense I/O keep the two kinds apart (depth_maps / normal_maps), and each has its own
+# channel count (1 or 3) and its own conversion (points() to world points, world() to world normals).
 @dataclass(frozen=True, eq=False)
 class DepthMap:
     """A z-depth map and the view it belongs to (see the module docstring)."""
@@ -44,6 +47,7 @@ class DepthMap:
         return X[np.isfinite(self.depth) & (self.depth > 0)]
 
 
+# alike in shape to DepthMap on purpose (why: above DepthMap)
 @dataclass(frozen=True, eq=False)
 class NormalMap:
     """Camera-frame unit normals (H, W, 3) and the view they belong to (see the module docstring)."""

@@ -64,11 +64,8 @@ def poisson_mesh(cloud_path: str | os.PathLike, mesh_path: str | os.PathLike, *,
     if count < 10:
         raise InvalidInputError(f"{cloud} has {count} points; Poisson meshing needs at least 10")
     pycolmap = require_pycolmap()
-    options = pycolmap.PoissonMeshingOptions()
-    options.depth = int(depth)
-    options.point_weight = float(point_weight)
-    options.trim = float(trim)
-    options.num_threads = int(threads)
+    options = pycolmap.PoissonMeshingOptions(depth=int(depth), point_weight=float(point_weight), trim=float(trim),
+                                             num_threads=int(threads))
     with tempfile.TemporaryDirectory() as folder, atomic_path(mesh_path) as tmp:
         raw = Path(folder) / "mesh.ply"
         pycolmap.poisson_meshing(str(cloud), str(raw), options)

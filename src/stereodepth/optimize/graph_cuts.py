@@ -189,6 +189,8 @@ def _solve(moves, volume, left, smoothness, smoothness_weight, truncation, edge_
     return Solution(energy.disparity(labels), None, history[-1])
 
 
+# alpha_beta_swap repeats this signature on purpose: the two moves are interchangeable optimizers of one energy, and
+# each public stage function lists its own typed keyword-only parameters (the registry reads them from it)
 def alpha_expansion(volume: CostVolume, left: np.ndarray | None = None, *,
                     smoothness: SmoothnessModel = "truncated_linear",
                     smoothness_weight: float = 10.0, truncation: float = 4.0, edge_threshold: float = 12.0,
@@ -229,7 +231,8 @@ def alpha_expansion(volume: CostVolume, left: np.ndarray | None = None, *,
                   edge_weight, cycles, memory_budget)
 
 
-# alpha_expansion's signature, on purpose: the two moves are interchangeable optimizers of one energy
+# alpha_expansion's signature, on purpose: the two moves are interchangeable optimizers of one energy (and the
+# registry reads each one's parameters from its own signature)
 def alpha_beta_swap(volume: CostVolume, left: np.ndarray | None = None, *,
                     smoothness: SmoothnessModel = "truncated_linear",
                     smoothness_weight: float = 10.0, truncation: float = 4.0, edge_threshold: float = 12.0,

@@ -21,6 +21,8 @@ from ..errors import InvalidInputError
 
 @njit(cache=True, parallel=True)
 def _filter(disp, kernel, radius, threshold, out):
+    # its own pixel and window scans, like interpolate._occlusions and plane_fill._weighted_median (why:
+    # consistency.py, above right_match)
     h, w = disp.shape
     for y in prange(h):
         for x in range(w):

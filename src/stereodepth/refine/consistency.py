@@ -17,6 +17,10 @@ from numba import njit, prange
 from ..errors import InvalidInputError
 
 
+# The refine/ kernels (here, interpolate, subpixel, bilateral, plane_fill, ...) each write out their own scan over
+# the pixels, with NaN passed through unchanged: a shared scan would take the per-pixel step as a function argument,
+# and Numba caches no kernel that takes one (it recompiles in every new process; checked with Numba 0.68.1). What a
+# step shares is an inline helper instead, such as right_match below.
 @njit(cache=True, inline="always")
 def right_match(disparity_right, y, x, d):
     """The right-view column x - round(d) that left pixel (x, y) with disparity d matches, and the right view's
@@ -29,6 +33,7 @@ def right_match(disparity_right, y, x, d):
 
 @njit(parallel=True, cache=True)
 def _lr_check(disparity_left, disparity_right, max_diff, out):
+    # its own pixel scan, like interpolate._occlusions and subpixel._refine (why: above right_match)
     h, w = disparity_left.shape
     for y in prange(h):
         for x in range(w):

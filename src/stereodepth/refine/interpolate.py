@@ -94,6 +94,7 @@ def fill_occlusion_aware(disparity: np.ndarray, occluded: np.ndarray | None = No
 
 @njit(parallel=True, cache=True)
 def _occlusions(disparity_left, disparity_right, tolerance, out):
+    # its own pixel scan, like consistency._lr_check and bilateral._filter (why: consistency.py, above right_match)
     h, w = disparity_left.shape
     for y in prange(h):
         for x in range(w):

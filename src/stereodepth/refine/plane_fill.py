@@ -42,6 +42,7 @@ def _fill_rows(disp, planes, out):
 
 @njit(cache=True, parallel=True)
 def _weighted_median(disp, image, mask, radius, wlut, out):
+    # its own pixel and window scans, like bilateral._filter (why: consistency.py, above right_match)
     h, w = disp.shape
     nch = image.shape[2]
     side = 2 * radius + 1

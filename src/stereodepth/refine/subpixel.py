@@ -66,6 +66,7 @@ def subpixel_offsets(volume: CostVolume, index: np.ndarray, *, method: SubpixelM
 
 @njit(parallel=True, cache=True)
 def _refine(data, disparity, d_min, equiangular, out):
+    # its own pixel scan, like consistency._lr_check (why: consistency.py, above right_match)
     h, w, n_disp = data.shape
     for y in prange(h):
         for x in range(w):

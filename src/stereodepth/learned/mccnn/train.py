@@ -223,28 +223,20 @@ def train(samples, out: str | os.PathLike, config: TrainConfig | None = None, *,
             break
         for group in opt.param_groups:
             group["lr"] = cfg.lr / 10 if decay_step is not None and step >= decay_step else cfg.lr
+        opt.zero_grad()
         if prepared is not None:
-            opt.zero_grad()
             loss = _dense_loss(torch, net, prepared, rng, cfg)
             if loss is None:
                 continue
-            loss.backward()
-            opt.step()
-            step += 1
-            losses.append(float(loss.detach()))
-            if log is not None and step % 50 == 0:
-                log(step, float(np.mean(losses[-50:])))
-            if step % cfg.checkpoint_every == 0:
-                _save(torch, out, net, opt, step, losses, cfg, rng)
-            continue
-        if pool is None or cursor + cfg.batch > len(order):
-            pool = torch.from_numpy(mine_examples(samples, cfg.examples_per_epoch, rng, cfg.pos, cfg.neg_range(), augment))
-            order = rng.permutation(len(pool))
-            cursor = 0
-        batch = pool[torch.from_numpy(order[cursor:cursor + cfg.batch])]
-        cursor += cfg.batch
-        opt.zero_grad()
-        loss = _loss(torch, net, batch, cfg)
+        else:
+            if pool is None or cursor + cfg.batch > len(order):
+                pool = torch.from_numpy(mine_examples(samples, cfg.examples_per_epoch, rng, cfg.pos, cfg.neg_range(),
+                                                      augment))
+                order = rng.permutation(len(pool))
+                cursor = 0
+            batch = pool[torch.from_numpy(order[cursor:cursor + cfg.batch])]
+            cursor += cfg.batch
+            loss = _loss(torch, net, batch, cfg)
         loss.backward()
         opt.step()
         step += 1
