@@ -77,7 +77,7 @@ def resume(args) -> None:
         rows = []
         # "warm": the feature points that set the depth range are already in OUT/.work (as in a rerun), so T and
         # T_r time the dense stage, fusion and the outputs only
-        for warm in (False, True):
+        for warm in (True,) if args.warm_only else (False, True):
             whole, killed = tmp / f"whole-{warm}", tmp / f"killed-{warm}"
             for folder in (whole, killed):
                 if warm:
@@ -144,6 +144,8 @@ def main() -> None:
     ap.add_argument("--scale", type=float, default=0.5)
     ap.add_argument("--kill-after", type=int, default=6, help="kill once this many of the 2 x 11 view passes "
                     "(11 photometric first, then 11 geometric) are written (6: about half the dense work)")
+    ap.add_argument("--warm-only", action="store_true", help="--part resume: only the row with the feature points "
+                    "cached (the dense stage alone; half the runs)")
     ap.add_argument("--memory-budget", default="2GB")
     ap.add_argument("--iterations", type=int, default=4)
     ap.add_argument("--views", type=int, default=11, help="--part rss: the N middle views only")
