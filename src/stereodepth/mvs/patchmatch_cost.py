@@ -26,20 +26,16 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..cost.plane_window import (FAST, MIN_SHARE, PARTIAL_SHARE, PARTLY, UNSEEN, bilateral_weights,
+                                 full_window_cost, partial_window_cost, plane_homography)
+
+__all__ = ["CostConfig", "CostData", "FAST", "INVALID", "MIN_SHARE", "OCCLUSION_GAP", "PARTIAL_SHARE", "PARTLY",
+           "UNSEEN", "best_k_mean", "bilateral_weights", "photometric_of_last", "plane_cost"]
+
 INVALID = 2.0
-#: the share of the window weight that must land inside a source image for it to count
-MIN_SHARE = 0.999
-#: the share that lets a source count where no source sees the whole window
-PARTIAL_SHARE = 0.5
-UNSEEN = 1e30  # a source's cost where the window falls outside it or it is flat: left out of the best-k mean
-PARTLY = 2e30  # UNSEEN, but PARTIAL_SHARE of the window lands in the source
-# the floating-point liberties of the hot cost kernels: reassociation and contraction, never "no NaN / inf"
-FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 #: a source whose cost exceeds the best source's by more than this is taken as occluded and left out of the
 #: best-k mean (temple ring: 95.8 -> 97.3 % of fused points in all silhouettes; benchmarks/RESULTS.md)
 OCCLUSION_GAP = 0.3
-#: px kept clear of a source's last column and row by the branch-free window test (rounding inside the window)
-_EDGE = 1e-3
 
 
 class CostData(NamedTuple):
@@ -79,157 +75,6 @@ class CostConfig(NamedTuple):
     geo: bool
     lam: float
     max_err: float
-
-
-@njit(cache=True)
-def bilateral_weights(ref, window, sigma_spatial, sigma_color, weights, wsum, mean, std):
-    """Per pixel: the bilateral weights of its window samples (offsets ``window`` (n, 2) as (dy, dx); 0 outside
-    the image), their sum, and the weighted mean and standard deviation of the reference values under them."""
-    h, w = ref.shape
-    for y in range(h):
-        for x in range(w):
-            c = ref[y, x]
-            sw = 0.0
-            s1 = 0.0
-            s2 = 0.0
-            for k in range(window.shape[0]):
-                dy, dx = window[k, 0], window[k, 1]
-                yy, xx = y + dy, x + dx
-                wt = np.float32(0.0)
-                if 0 <= yy < h and 0 <= xx < w:
-                    v = ref[yy, xx]
-                    wt = np.float32(np.exp(-(dx * dx + dy * dy) / (2 * sigma_spatial ** 2)
-                                           - (v - c) ** 2 / (2 * sigma_color ** 2)))
-                    sw += wt
-                    s1 += wt * v
-                    s2 += wt * v * v
-                weights[y, x, k] = wt
-            m = s1 / sw
-            wsum[y, x] = sw
-            mean[y, x] = m
-            std[y, x] = np.sqrt(max(s2 / sw - m * m, 0.0))
-
-
-@njit(cache=True, inline="always")
-def _bilinear(img, hs, ws, u, v):
-    x0 = int(np.floor(u))
-    y0 = int(np.floor(v))
-    fx = u - x0
-    fy = v - y0
-    if x0 < 0 or y0 < 0 or x0 + 1 >= ws or y0 + 1 >= hs:
-        return -1.0
-    return ((1 - fy) * ((1 - fx) * img[y0, x0] + fx * img[y0, x0 + 1])
-            + fy * ((1 - fx) * img[y0 + 1, x0] + fx * img[y0 + 1, x0 + 1]))
-
-
-@njit(cache=True, inline="always")
-def _inside(h00, h01, h02, h10, h11, h12, h20, h21, h22, qx, qy, ws, hs):
-    hz = h20 * qx + h21 * qy + h22
-    if hz <= 1e-9:
-        return False
-    u = (h00 * qx + h01 * qy + h02) / hz
-    v = (h10 * qx + h11 * qy + h12) / hz
-    return 0.0 <= u < ws - 1 - _EDGE and 0.0 <= v < hs - 1 - _EDGE
-
-
-@njit(cache=True, inline="always")
-def _ncc_cost(sw, s1, s2, sr, mu_r, sd_r):
-    ms = s1 / sw
-    var_s = s2 / sw - ms * ms
-    if var_s <= 1e-10 or sd_r <= 1e-5:
-        return UNSEEN
-    ncc = (sr / sw - mu_r * ms) / (sd_r * np.sqrt(var_s))
-    return 1.0 - min(max(ncc, -1.0), 1.0)
-
-
-def _source_cost_kernel(partial: bool):
-    """The per-source cost, compiled with ``partial`` fixed (the full-window variant, the hot one, without the
-    reference sums the partial one needs)."""
-
-    @njit(inline="always")
-    def source_cost(s, y, x, m0, m1, m2, d, radius, mu_r, sd_r):
-        """1 - weighted NCC of source s under the plane (m0, m1, m2); UNSEEN where less than MIN_SHARE of the
-        window weight lands in the source (PARTLY if PARTIAL_SHARE does) or a side is flat. ``partial``:
-        PARTIAL_SHARE is enough, with the reference statistics of the part the source sees."""
-        hs, ws = d.sizes[s, 1], d.sizes[s, 0]
-        img = d.srcs[s]
-        ref = d.ref
-        wts = d.weights[y, x]
-        win = d.window
-        n_win = win.shape[0]
-        # the plane's homography H = A - b m^T (rows h0, h1, h2), applied to each window pixel
-        A, b = d.A, d.b
-        h00, h01, h02 = A[s, 0, 0] - b[s, 0] * m0, A[s, 0, 1] - b[s, 0] * m1, A[s, 0, 2] - b[s, 0] * m2
-        h10, h11, h12 = A[s, 1, 0] - b[s, 1] * m0, A[s, 1, 1] - b[s, 1] * m1, A[s, 1, 2] - b[s, 1] * m2
-        h20, h21, h22 = A[s, 2, 0] - b[s, 2] * m0, A[s, 2, 1] - b[s, 2] * m1, A[s, 2, 2] - b[s, 2] * m2
-        s1 = 0.0
-        s2 = 0.0
-        sr = 0.0
-        hr, wr = ref.shape
-        if not partial and radius <= y < hr - radius and radius <= x < wr - radius and \
-                _inside(h00, h01, h02, h10, h11, h12, h20, h21, h22, x - radius, y - radius, ws, hs) and \
-                _inside(h00, h01, h02, h10, h11, h12, h20, h21, h22, x + radius, y - radius, ws, hs) and \
-                _inside(h00, h01, h02, h10, h11, h12, h20, h21, h22, x - radius, y + radius, ws, hs) and \
-                _inside(h00, h01, h02, h10, h11, h12, h20, h21, h22, x + radius, y + radius, ws, hs):
-            # the whole window lands inside the source: no bounds tests, no zero weights
-            for k in range(n_win):
-                qy = y + win[k, 0]
-                qx = x + win[k, 1]
-                iz = 1.0 / (h20 * qx + h21 * qy + h22)
-                u = (h00 * qx + h01 * qy + h02) * iz
-                v = (h10 * qx + h11 * qy + h12) * iz
-                x0 = int(u)
-                y0 = int(v)
-                fx = u - x0
-                fy = v - y0
-                top = img[y0, x0] + fx * (img[y0, x0 + 1] - img[y0, x0])
-                bot = img[y0 + 1, x0] + fx * (img[y0 + 1, x0 + 1] - img[y0 + 1, x0])
-                val = top + fy * (bot - top)
-                wv = wts[k] * val
-                s1 += wv
-                s2 += wv * val
-                sr += wv * ref[qy, qx]
-            return _ncc_cost(d.wsum[y, x], s1, s2, sr, mu_r, sd_r)
-        sw = 0.0
-        t1 = 0.0
-        t2 = 0.0
-        sw_all = 0.0
-        for k in range(n_win):
-            wt = wts[k]
-            if wt == 0.0:
-                continue
-            sw_all += wt
-            qy = y + win[k, 0]
-            qx = x + win[k, 1]
-            hz = h20 * qx + h21 * qy + h22
-            if hz <= 1e-9:
-                continue
-            iz = 1.0 / hz
-            v = _bilinear(img, hs, ws, (h00 * qx + h01 * qy + h02) * iz, (h10 * qx + h11 * qy + h12) * iz)
-            if v < 0:
-                continue
-            rv = ref[qy, qx]
-            sw += wt
-            s1 += wt * v
-            s2 += wt * v * v
-            sr += wt * v * rv
-            if partial:
-                t1 += wt * rv
-                t2 += wt * rv * rv
-        if sw < PARTIAL_SHARE * sw_all:
-            return UNSEEN
-        if not partial and sw < MIN_SHARE * sw_all:
-            return PARTLY
-        if partial:
-            mu_r = t1 / sw
-            sd_r = np.sqrt(max(t2 / sw - mu_r * mu_r, 0.0))
-        return _ncc_cost(sw, s1, s2, sr, mu_r, sd_r)
-
-    return source_cost
-
-
-_full_window_cost = _source_cost_kernel(False)
-_partial_window_cost = _source_cost_kernel(True)
 
 
 @njit(cache=True)
@@ -283,10 +128,14 @@ def plane_cost(y, x, z, n0, n1, n2, d, c, scratch):
     partly = 0
     for partial in (False, True):
         for s in range(n_src):
+            hm = plane_homography(d.A, d.b, s, m0, m1, m2)
+            hs, ws = d.sizes[s, 1], d.sizes[s, 0]
             if partial:
-                cs = _partial_window_cost(s, y, x, m0, m1, m2, d, radius, mu_r, sd_r)
+                cs = partial_window_cost(d.srcs[s], hs, ws, d.ref, d.weights[y, x], d.wsum[y, x], d.window, hm, y,
+                                         x, radius, mu_r, sd_r)
             else:
-                cs = _full_window_cost(s, y, x, m0, m1, m2, d, radius, mu_r, sd_r)
+                cs = full_window_cost(d.srcs[s], hs, ws, d.ref, d.weights[y, x], d.wsum[y, x], d.window, hm, y, x,
+                                      radius, mu_r, sd_r)
             if c.geo:
                 scratch[n_src + s] = cs
             if cs < UNSEEN:

@@ -16,8 +16,11 @@ costs only the match side: in a window row y_q the match x' = (1 - s a) x_q - s 
 the row's samples are contiguous loads of the reference view. Sums are float32, and a plane stops being summed at
 the first row where its partial sum reaches the best cost so far (costs only grow).
 
-This is the one-source case of a plane-induced homography (a rectified pair maps x to x - d with d affine in x and
-y): a multi-view cost can take the same per-window support distances and row loop with a homography per source.
+The match is the one-source case of a plane-induced homography (a rectified pair maps x to x - s d with d affine
+in x and y): :func:`stereodepth.cost.plane_window.rectified_homography`, shared with multi-view PatchMatch. With
+``KernelParams.ncc`` the cost of a plane is multi-view PatchMatch's cost itself for that one source: 1 - the
+bilateral-weighted NCC of the gray views under that homography
+(:func:`stereodepth.cost.plane_window.rectified_ncc_cost`), over the window samples of :attr:`ViewArrays.window`.
 """
 
 from __future__ import annotations
@@ -28,6 +31,10 @@ import numpy as np
 from numba import njit, prange
 
 from ..cost.bits import popcount64
+from ..cost.plane_window import FAST, clamped_column, rectified_homography, rectified_ncc_cost, rectified_row
+
+#: the cost of a plane the NCC cost cannot judge (a flat reference window, or one the other view hardly sees)
+NCC_INVALID = 2.0
 
 
 class KernelParams(NamedTuple):
@@ -47,11 +54,18 @@ class KernelParams(NamedTuple):
     min_dz: float
     refine_start: float  # the first perturbation of the disparity, as a fraction of (d_hi - d_lo) / 2
     subsample: int  # sum every subsample-th window row and column of the stride grid (1: the whole window)
+    ncc: bool = False  # the cost: 1 - weighted NCC of the gray views (ViewArrays.gray ...) instead of rho
+
+
+_NONE2 = np.zeros((0, 0), np.float32)
 
 
 class ViewArrays(NamedTuple):
     """One view: float32 (H, W, C) image, float32 (H, W) x gradient, uint64 (H, W) census codes, uint8 (H, W, S)
-    support distances (S window samples), its sign s (+1 left, -1 right) and index (0 left, 1 right)."""
+    support distances (S window samples), its sign s (+1 left, -1 right) and index (0 left, 1 right). For the NCC
+    cost (empty otherwise): float32 (H, W) ``gray`` in [0, 1], the window offsets ``window`` (S, 2) as (dy, dx),
+    float32 (H, W, S) bilateral ``weights`` and their (H, W) sum ``wsum``, weighted ``mean`` and ``std``
+    (:func:`stereodepth.cost.plane_window.bilateral_weights`)."""
 
     image: np.ndarray
     grad: np.ndarray
@@ -59,6 +73,12 @@ class ViewArrays(NamedTuple):
     support: np.ndarray
     sign: float
     index: int
+    gray: np.ndarray = _NONE2
+    window: np.ndarray = np.zeros((0, 2), np.int64)
+    weights: np.ndarray = np.zeros((0, 0, 0), np.float32)
+    wsum: np.ndarray = _NONE2
+    mean: np.ndarray = _NONE2
+    std: np.ndarray = _NONE2
 
 
 @njit(cache=True, inline="always")
@@ -111,19 +131,26 @@ def _census_row(rk, ok, sup, lut, xs, i0, i1, sub, s, side_off, k, off, wmax, w)
     row = np.float32(0.0)
     for i in range(i0, i1 + 1, sub):
         xx = xs + i * s
-        xm = min(max(k * np.float32(xx) + off, np.float32(0.0)), wmax)
-        x0 = np.int64(xm)
-        f = xm - np.float32(x0)
-        x1 = min(x0 + 1, w - 1)
+        x0, x1, f = clamped_column(k, off, xx, wmax, w)
         h0 = np.int64(popcount64(rk[xx] ^ ok[x0]))  # signed: one instruction to float, uint64 is several
         h1 = np.int64(popcount64(rk[xx] ^ ok[x1]))
         row += lut[sup[side_off + i]] * (np.float32(h0) + f * np.float32(h1 - h0))
     return row
 
 
+@njit(cache=True, fastmath=FAST)
+def ncc_plane_cost(ref, oth, prm, y, x, a, b, c):
+    """1 - weighted NCC of the plane (a, b, c) at (x, y) (float32; NCC_INVALID where it cannot be judged)."""
+    return np.float32(rectified_ncc_cost(ref.gray, oth.gray, ref.weights[y, x], ref.wsum[y, x], ref.mean, ref.std,
+                                         ref.window, prm.radius, y, x, a, b, c, ref.sign, NCC_INVALID))
+
+
 @njit(cache=True, fastmath=True)
 def plane_cost(ref, oth, prm, lut, y, x, a, b, c, bound):
-    """m(p, f) of the module docstring (float32), or a partial sum >= ``bound`` once the plane cannot win."""
+    """m(p, f) of the module docstring (float32), or a partial sum >= ``bound`` once the plane cannot win; with
+    ``prm.ncc`` the NCC cost (:func:`ncc_plane_cost`)."""
+    if prm.ncc:
+        return ncc_plane_cost(ref, oth, prm, y, x, a, b, c)
     h, w = ref.codes.shape
     r, s = prm.radius, prm.stride
     side = (2 * r) // s + 1
@@ -131,8 +158,7 @@ def plane_cost(ref, oth, prm, lut, y, x, a, b, c, bound):
     ix0, ix1 = _first_last(x, w, r, s)
     sub = prm.subsample
     iy0, ix0 = (iy0 + sub - 1) // sub * sub, (ix0 + sub - 1) // sub * sub  # the same grid at every pixel
-    sign = ref.sign
-    k = np.float32(1.0 - sign * a)
+    hm = rectified_homography(a, b, c, ref.sign)
     wmax = np.float32(w - 1)
     beta = np.float32(prm.census_weight)
     wc = np.float32(prm.ad_weight * (1.0 - prm.alpha))
@@ -143,7 +169,7 @@ def plane_cost(ref, oth, prm, lut, y, x, a, b, c, bound):
     total = np.float32(0.0)
     for iy in range(iy0, iy1 + 1, sub):
         yy = y - r + iy * s
-        off = np.float32(-sign * (b * yy + c))
+        k, off = rectified_row(hm, yy)
         if wc + wg == 0:  # census alone (the slanted preset)
             total += beta * _census_row(ref.codes[yy], oth.codes[yy], sup, lut, x - r, ix0, ix1, sub, s,
                                         iy * side, k, off, wmax, w)
@@ -151,10 +177,7 @@ def plane_cost(ref, oth, prm, lut, y, x, a, b, c, bound):
             rk, ok = ref.codes[yy], oth.codes[yy]
             for ix in range(ix0, ix1 + 1, sub):
                 xx = x - r + ix * s
-                xm = min(max(k * np.float32(xx) + off, np.float32(0.0)), wmax)
-                x0 = np.int64(xm)
-                f = xm - np.float32(x0)
-                x1 = min(x0 + 1, w - 1)
+                x0, x1, f = clamped_column(k, off, xx, wmax, w)
                 rho = np.float32(0.0)
                 if beta > 0:
                     h0 = np.int64(popcount64(rk[xx] ^ ok[x0]))

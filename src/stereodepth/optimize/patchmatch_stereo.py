@@ -36,6 +36,12 @@ pixel (9 x 7 census of the gray images, linearly interpolated between the two co
 the ``slanted`` preset uses census alone (ad_weight 0, census_weight 1), which measured better on MiddEval3-Q,
 whose views differ in exposure and lighting (benchmarks/RESULTS.md).
 
+``cost="ncc"`` replaces m(p, f) by multi-view PatchMatch's cost for one source (Schönberger et al., ECCV 2016):
+1 - the NCC of the gray views (channel mean, on [0, 1]) over the window samples, with bilateral weights
+exp(-|q - p|² / (2 radius²) - (I_q - I_p)² / (2 · 0.1²)), the other view sampled at the plane's rectified
+homography (:mod:`stereodepth.cost.plane_window`, the code multi-view PatchMatch runs); the schedule (sweeps,
+view propagation, refinement) is this module's. NCC ignores a gain and offset between the views.
+
 Post-processing is refinement (:func:`stereodepth.refine.patchmatch_refinement.refine_patchmatch`; the whole
 method with it: :func:`stereodepth.refine.patchmatch_refinement.patchmatch_stereo`): a left-right check, then with
 ``dense=True`` the plane-based fill and the weighted median of the filled pixels (:mod:`stereodepth.refine.plane_fill`);
@@ -67,6 +73,7 @@ from typing import Callable
 import numpy as np
 
 from ..cost.census import census_transform
+from ..cost.plane_window import bilateral_weights
 from ..cost.volume import check_budget
 from ..errors import InvalidInputError
 from ..images import to_float, to_gray, validate_disparity_range, validate_pair
@@ -113,8 +120,16 @@ def weight_table(gamma: float) -> np.ndarray:
     return np.exp(-np.arange(256, dtype=np.float64) / float(gamma)).astype(np.float32)
 
 
+#: the costs of :func:`patchmatch_planes`: Bleyer et al.'s adaptive-support rho (+ census), or 1 - weighted NCC
+PLANE_COSTS = ("support", "ncc")
+#: the NCC cost's colour scale of the bilateral weights (gray on [0, 1]; multi-view PatchMatch's default)
+NCC_SIGMA_COLOR = 0.1
+
+
 def _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
-                  census_weight, refine_decay, coarse_iterations):
+                  census_weight, refine_decay, coarse_iterations, cost="support"):
+    if cost not in PLANE_COSTS:
+        raise InvalidInputError(f"patchmatch cost must be one of {', '.join(PLANE_COSTS)}, got {cost!r}")
     for name, v in (("radius", radius), ("stride", stride), ("iterations", iterations),
                     ("coarse_iterations", coarse_iterations)):
         low = 0 if name in ("iterations", "coarse_iterations") else 1
@@ -139,7 +154,7 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
                       alpha: float = 0.9, tau_colour: float = 10.0, tau_gradient: float = 2.0,
                       max_slope: float = 0.6, ad_weight: float = 1.0, census_weight: float = 0.1,
                       census_window: tuple[int, int] = (9, 7), refine_decay: float = 1.0,
-                      coarse_iterations: int = 0, seed: int = 0,
+                      coarse_iterations: int = 0, seed: int = 0, cost: str = "support",
                       memory_budget: int | None = None,
                       progress: Callable[[int, int], None] | None = None) -> PatchMatchPlanes:
     """Slanted planes of both views of a rectified pair by PatchMatch Stereo (see the module docstring).
@@ -160,30 +175,29 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
             second row and column of the window's sample grid (about a quarter of the samples); the later
             iterations, over all of it. Default 0 (the whole window throughout).
         seed: seed of the random initialisation and refinement.
+        cost: "support" (default): m(p, f) of the module docstring; "ncc": 1 - bilateral-weighted NCC of the gray
+            views, multi-view PatchMatch's cost for one source (gamma, alpha, the tau, ad/census weights unused).
         memory_budget: bytes (default: the package's budget).
         progress: called as ``progress(done, total)`` after each pass over a view (``total = 2 (1 + iterations)``).
     """
     validate_pair(left, right)
     max_disparity, min_disparity = validate_disparity_range(max_disparity, min_disparity, left.shape[1])
     _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
-                  census_weight, refine_decay, coarse_iterations)
+                  census_weight, refine_decay, coarse_iterations, cost)
     h, w = left.shape[:2]
     n_ch = 1 if left.ndim == 2 else min(left.shape[2], 3)
     samples = ((2 * radius) // stride + 1) ** 2
-    check_budget(h, w, 1, 2 * (4 * n_ch + 8 + samples) + 2 * 48, 1.0, memory_budget, "PatchMatch planes and images")
-    images = [float_channels(left), float_channels(right)]
-    if census_weight > 0:
-        codes = [census_transform(to_gray(to_float(im)), tuple(census_window)) for im in (left, right)]
-    else:
-        codes = [np.zeros((h, w), np.uint64)] * 2
-    views = [kernels.ViewArrays(images[v], _gradient_x(images[v]), codes[v],
-                                kernels.support_distances(images[v], radius, stride), (1.0, -1.0)[v], v)
-             for v in range(2)]
+    # per view: image, then gradient, census codes and support distances, or gray, weights and their statistics
+    per_view = 4 * n_ch + (8 + samples if cost == "support" else 16 + 4 * samples)
+    per_pixel = 2 * per_view + 2 * 48
+    check_budget(h, w, 1, per_pixel, 1.0, memory_budget, "PatchMatch planes and images")
+    views = plane_views(left, right, radius, stride, cost, census_weight if cost == "support" else 0.0,
+                        census_window)
     lut = weight_table(gamma)
     prm = kernels.KernelParams(float(min_disparity), float(max_disparity), float(max_slope), int(radius), int(stride),
                                float(alpha), float(tau_colour), float(tau_gradient), float(ad_weight),
                                float(census_weight), int(seed) & 0x7FFFFFFF, 0.1, 1.0,
-                               2 if coarse_iterations > 0 else 1)
+                               2 if coarse_iterations > 0 else 1, cost == "ncc")
     planes = [np.empty((h, w, 3), np.float64) for _ in range(2)]
     costs = [np.empty((h, w), np.float32) for _ in range(2)]
     done, total = 0, 2 * (1 + iterations)
@@ -215,6 +229,37 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
             if progress is not None:
                 progress(done, total)
     return PatchMatchPlanes(planes[0], planes[1], costs[0], costs[1])
+
+
+def plane_views(left: np.ndarray, right: np.ndarray, radius: int, stride: int, cost: str = "support",
+                census_weight: float = 0.1, census_window: tuple[int, int] = (9, 7)) -> list:
+    """Both views' :class:`~stereodepth.optimize.patchmatch_kernels.ViewArrays` for :func:`patchmatch_planes`:
+    with ``cost="support"`` the colour image, its x gradient, census codes (if ``census_weight`` > 0) and support
+    distances; with ``cost="ncc"`` the gray view on [0, 1] and its bilateral weights over the window."""
+    h, w = left.shape[:2]
+    images = [float_channels(left), float_channels(right)]
+    if cost == "ncc":
+        grid = np.arange(-radius, radius + 1, stride)
+        window = np.ascontiguousarray(np.stack(np.meshgrid(grid, grid, indexing="ij"), -1).reshape(-1, 2),
+                                      dtype=np.int64)
+        views = []
+        for v in range(2):
+            gray = to_gray(images[v], weights="mean") / np.float32(255)
+            weights = np.empty((h, w, len(window)), np.float32)
+            wsum, mean, std = (np.empty((h, w), np.float32) for _ in range(3))
+            bilateral_weights(gray, window, float(radius), NCC_SIGMA_COLOR, weights, wsum, mean, std)
+            none = np.zeros((0, 0), np.float32)
+            views.append(kernels.ViewArrays(images[v], none, np.zeros((0, 0), np.uint64),
+                                            np.zeros((0, 0, 0), np.uint8), (1.0, -1.0)[v], v, gray, window,
+                                            weights, wsum, mean, std))
+        return views
+    if census_weight > 0:
+        codes = [census_transform(to_gray(to_float(im)), tuple(census_window)) for im in (left, right)]
+    else:
+        codes = [np.zeros((h, w), np.uint64)] * 2
+    return [kernels.ViewArrays(images[v], _gradient_x(images[v]), codes[v],
+                               kernels.support_distances(images[v], radius, stride), (1.0, -1.0)[v], v)
+            for v in range(2)]
 
 
 def patchmatch_optimizer(volume, left: np.ndarray, right: np.ndarray, max_disparity: int, min_disparity: int = 0,
