@@ -7,7 +7,9 @@ table gives, per case, the largest |difference| (NaN where the other side has a 
 Cases: the core presets (fast, default, accurate) on MiddEval3-Q scenes; SGM, belief propagation and cross-based
 aggregation on one of their cost volumes; adaptive support weights and geodesic support on a crop; photometric
 stereo on DiLiGenT ball (least squares and the robust method); space carving on the Middlebury templeSparseRing
-(coarse voxels); the guided filter of depth from focus, and depth from focus on a rendered focal stack.
+(coarse voxels); the ``slanted`` preset (PatchMatch Stereo) on the stereo scenes; multi-view PatchMatch on
+fountain-P11's first view at scale 0.25 (its 4 sources, depth range 4..14 m); the guided filter of depth from
+focus, and depth from focus on a rendered focal stack.
 
     python benchmarks/house_identity.py [--base /work/base] [--data ../shared/data] [--scenes ArtL,Teddy]
 """
@@ -41,6 +43,14 @@ def _cases(data: Path, scenes: list[str]):
             return {p: match(s.left, s.right, s.max_disparity, preset=p) for p in ("fast", "default", "accurate")}
 
         cases.append((f"presets {name}", stereo))
+
+        def slanted(name=name):
+            s = load_scene(data / "middlebury2014_trainingQ" / name)
+            from stereodepth.pipeline import match
+
+            return {"slanted": match(s.left, s.right, s.max_disparity, preset="slanted", dense=True)}
+
+        cases.append((f"slanted {name}", slanted))
 
     def census_volume():
         from stereodepth.cost.census import census
@@ -118,6 +128,17 @@ def _cases(data: Path, scenes: list[str]):
         return {"occupied": m.occupied, "coloured": m.coloured, "colours": m.colours, "carved": np.array(m.carved)}
 
     cases.append(("voxels temple 0.004", voxels))
+
+    def mvs_fountain(scale=0.25):
+        # multi-view PatchMatch (photometric and geometric pass) of fountain-P11's first view at scale 0.25
+        from stereodepth.mvs import read_scene
+        from stereodepth.mvs.patchmatch import PatchMatchParams, patchmatch_scene
+
+        scene = read_scene(data / "mvs" / "strecha_fountain_P11").scaled(scale).with_depth_range(4.0, 14.0)
+        r = patchmatch_scene(scene, PatchMatchParams(), views=[0])[0]
+        return {"depth": r.depth, "normal": r.normal, "cost": r.cost}
+
+    cases.append(("mvs fountain 0.25 view 0", mvs_fountain))
 
     def focus():
         from stereodepth.focus.dff import depth_from_focus

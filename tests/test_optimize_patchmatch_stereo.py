@@ -81,6 +81,22 @@ def test_paper_cost_and_census_alone_also_work():
     assert np.median(np.abs(est - disp)[8:-8, 20:-8]) < 0.35  # census alone: integer-like, but close
 
 
+def test_ncc_cost_recovers_the_slanted_plane_under_a_gain_and_offset():
+    # the multi-view cost for one source (cost/plane_window.py) under the two-view schedule; NCC ignores a gain
+    # and offset of the right view
+    left, right, disp = _slanted_pair()
+    core = (slice(8, -8), slice(20, -8))
+    for other in (right, np.clip(0.7 * right + 30, 0, 255).astype(right.dtype)):
+        res = patchmatch_planes(left, other, 20, cost="ncc", **FAST)
+        err = np.abs(res.disparity() - disp)[core]
+        assert np.median(err) < 0.05 and np.mean(err < 0.5) > 0.95
+        assert abs(np.median(res.left[core][:, :, 0]) - 0.06) < 0.01
+        assert abs(np.median(res.left[core][:, :, 1]) + 0.04) < 0.01
+    # the starting guess (no iteration) is far from it
+    start = patchmatch_planes(left, right, 20, cost="ncc", **{**FAST, "iterations": 0}).disparity()
+    assert np.median(np.abs(start - disp)[core]) > 1.0
+
+
 def test_inputs_untouched():
     left, right, _ = _slanted_pair(h=24, w=40)
     l0, r0 = left.copy(), right.copy()
@@ -91,7 +107,7 @@ def test_inputs_untouched():
 @pytest.mark.parametrize("kwargs, match", [
     (dict(radius=0), "radius"), (dict(stride=0), "stride"), (dict(iterations=-1), "iterations"),
     (dict(gamma=0.0), "gamma"), (dict(alpha=1.5), "alpha"), (dict(max_slope=-1.0), "max_slope"),
-    (dict(ad_weight=0.0, census_weight=0.0), "weight"),
+    (dict(ad_weight=0.0, census_weight=0.0), "weight"), (dict(cost="zncc"), "cost must be one of support, ncc"),
 ])
 def test_bad_parameters(kwargs, match):
     left, right, _ = _slanted_pair(h=24, w=40)

@@ -13,10 +13,9 @@ instead, each with the NCC over the part it sees.
 The kernels take two named tuples instead of long positional lists: :class:`CostData` (the arrays of one
 reference view and its sources) and :class:`CostConfig` (the window and the cost's switches).
 
-Speed (benchmarks/speed_mvs.py): a window that lies inside the reference image and whose four corners map inside
-the source (with a positive depth) lies inside it entirely, since the plane's homography maps the square window
-to the convex quadrilateral of its corners' images. Such a window takes a branch-free loop: no per-sample bounds
-tests, and the window's weight sum comes precomputed.
+The homography, the bilinear sampling and the window's NCC (with its branch-free path for a window that lands
+inside the source) are :mod:`stereodepth.cost.plane_window`'s, shared with two-view PatchMatch (a rectified pair
+is the one-source case); this module adds the best-k mean over the sources and geometric consistency.
 """
 
 from __future__ import annotations
