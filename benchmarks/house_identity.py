@@ -182,7 +182,8 @@ def max_diff(a: np.ndarray, b: np.ndarray) -> float:
     na, nb = np.isnan(a), np.isnan(b)
     if (na != nb).any():
         return float("inf")
-    return float(np.abs(a[~na].astype(np.float64) - b[~nb].astype(np.float64)).max(initial=0.0))
+    x, y = a[~na].astype(np.float64), b[~nb].astype(np.float64)
+    return float(np.where(x == y, 0.0, np.abs(x - y)).max(initial=0.0))  # equal infinities differ by 0
 
 
 def run_side(src: Path, args, tmp: Path, tag: str) -> dict:
