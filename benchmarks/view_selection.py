@@ -12,7 +12,7 @@ all at --scale (default 0.25).
 
 --part dense: PatchMatch's first (photometric) pass, every pixel kept (`patchmatch_view(unfiltered=True)`, the
 maps `mvs` keeps in OUT/.work/first), of the fountain views whose sources changed, with the old and the new
-sources (--unchanged: the others too, once), both computed by this checkout's PatchMatch, scored as
+sources (--unchanged: the others instead, once), both computed by this checkout's PatchMatch, scored as
 benchmarks/reconstruct.py scores depth maps: the share of the exact-camera feature points (--points cache) within
 1 % relative depth error. The depth ranges are the runs' own (OUT/.work/key.json); the score of the run's saved
 first pass (an older PatchMatch, for the old sources) is printed beside.
@@ -146,7 +146,7 @@ def dense(args):
                 return depth_agreement(scene, Path(tmp), o, [names[i]], similarity)
         for i in range(len(scene)):
             old, new = chosen["before"][name][i], chosen["after"][name][i]
-            if args.views and i not in args.views or set(old) == set(new) and not args.unchanged:
+            if args.views and i not in args.views or (set(old) == set(new)) != args.unchanged:
                 continue
             for label, srcs in (("before", old), ("after", new)) if set(old) != set(new) else (("both", new),):
                 t = time.perf_counter()
@@ -209,7 +209,7 @@ def main():
     ap.add_argument("--sources", default=None, help="--part dense: the JSON of --part sources --save")
     ap.add_argument("--views", type=lambda s: [int(v) for v in s.split(",")], default=None)
     ap.add_argument("--unchanged", action="store_true", help="--part dense: score the views whose sources are "
-                    "the same set too (once)")
+                    "the same set instead (once)")
     ap.add_argument("--ring-scenes", default="temple,dino")
     args = ap.parse_args()
     ap_parts = {"sources": compare_sources, "sources-json": sources_json, "dense": dense, "rings": rings,

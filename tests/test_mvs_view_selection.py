@@ -33,9 +33,9 @@ def _scene(flat_left: bool = False, with_points: bool = True) -> Scene:
 def test_the_one_view_of_the_part_without_sparse_points_is_picked():
     scene = _scene()
     chosen = select_source_views(scene, 0, k=2)
-    # one of the three views of the covered right edge, then the only view of the rest of the image (before, the
-    # points alone were scored, view 4 saw none of them and the two picks were both views of the right edge)
-    assert chosen[0] in (1, 2, 3) and chosen[1] == 4
+    # the only view of the rest of the image (most of it) and one of the three views of the covered right edge
+    # (before, the points alone were scored, view 4 saw none of them and both picks were views of the right edge)
+    assert chosen[0] == 4 and chosen[1] in (1, 2, 3)
     assert select_source_views(scene, 0, k=2) == chosen  # deterministic
 
 
@@ -44,13 +44,13 @@ def test_an_uncovered_part_without_texture_does_not_count():
     assert 4 not in chosen and set(chosen) <= {1, 2, 3}
 
 
-def test_sample_weights_give_every_covered_cell_one_and_an_uncovered_one_a_sixth():
+def test_sample_weights_give_every_cell_with_texture_one():
     scene = _scene()
     X, weight = sample_points(scene, 0)
     sparse = weight[:len(scene.points)]
     np.testing.assert_array_equal(X[:len(scene.points)], scene.points)  # every point is inside the reference
     grid = weight[len(scene.points):]
-    np.testing.assert_allclose(grid, 1 / 18)  # 3 depths per uncovered cell
+    np.testing.assert_allclose(grid, 1 / 3)  # 3 depths per uncovered cell
     covered_cells = round(sparse.sum())
     assert np.isclose(sparse.sum(), covered_cells) and 0 < covered_cells < 24 * 24
     assert len(grid) == 3 * (24 * 24 - covered_cells)  # random pixels: every uncovered cell has texture

@@ -12,12 +12,11 @@ The samples: R's image is cut into G × G cells (G = 24; the pixels nearest to e
 the image). The sparse points inside a cell share its weight, c = 1 / n_cell. A cell holding none, if its image has
 texture (gray standard deviation >= 0.015 on [0, 1], PatchMatch's ``min_texture``: the dense stage cannot match a
 flat cell anyway), is sampled by its node's ray back-projected at three depths of R's search range (near,
-√(near·far), far), c = 1/18 each: a cell of unknown depth counts 1/6 of one whose surface points are known (the
-ratio chosen on fountain-P11 among 1, 1/2 and 1/6: with it the exact cameras and the photos-only model pick the
-same sets for all 11 views). So a region without sparse points still scores for the views that see it: COLMAP
-drops points triangulated under 1.5°, i.e. the far background that only adjacent views share, and over its points
-alone fountain-P11's view 0 traded neighbour 1 for view 5 (87 % of its depths within 1 % instead of 97 %).
-Without any sparse points every cell is sampled at the three depths, c = 1.
+√(near·far), far), c = 1/3 each. So every cell with texture counts the same, wherever the sparse points are, and
+a region without them still scores for the views that see it: COLMAP drops points triangulated under 1.5°, i.e.
+the far background that only adjacent views share, and over its points alone fountain-P11's view 0 traded
+neighbour 1 for view 5 (87 % of its depths within 1 % instead of 97 %). Without any sparse points every cell is
+sampled at the three depths, c = 1 (the same ranking: one factor for all).
 
 Views whose median angle is below ``min_angle`` (zero baseline) or that see none of the samples (no overlap) are
 excluded. The score favours overlap (more of R's area shared), a useful baseline and a similar resolution.
@@ -43,7 +42,7 @@ def sample_points(scene: Scene, ref: int, grid: int = 24, min_texture: float = 0
     """The world points (N, 3) used to score views for ``ref`` and their weights c (N,): its sparse points inside
     its image, 1 / (the points in their cell); for each of the ``grid`` × ``grid`` cells without one whose image
     has texture (gray standard deviation >= ``min_texture`` on [0, 1]), its node's ray at 3 depths of the search
-    range, 1/18 each. Without sparse points: every cell's 3 samples, weight 1."""
+    range, 1/3 each. Without sparse points: every cell's 3 samples, weight 1."""
     view = scene.views[ref]
     w, h = view.size
     u, v = np.meshgrid(np.linspace(0, w - 1, grid), np.linspace(0, h - 1, grid))
@@ -57,7 +56,7 @@ def sample_points(scene: Scene, ref: int, grid: int = 24, min_texture: float = 0
             count = np.bincount(cell, minlength=grid * grid)
             points, weights = scene.points[inside], 1.0 / count[cell]
             empty = (count == 0) & (_cell_texture(view, grid) >= min_texture)
-            weight = 1 / 18
+            weight = 1 / 3
     if not empty.any():
         return points, weights
     near, far = scene.depth_range_of(ref)
