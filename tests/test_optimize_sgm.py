@@ -124,3 +124,46 @@ def test_memory_budget_is_checked_before_allocating():
     vol = CostVolume(np.zeros((100, 100, 50), np.uint8), 0, 1.0)
     with pytest.raises(MemoryBudgetError, match=r"needs about [\d.]+ MiB"):
         aggregate_paths(vol, memory_budget=1000)
+
+
+@pytest.fixture(params=[1, 2], ids=["one thread", "two threads"])
+def threads(request):
+    """Both drivers: one thread sweeps down then up into one sum; two sweep at once into two sums, then add."""
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(request.param, numba.config.NUMBA_NUM_THREADS))
+    yield request.param
+    numba.set_num_threads(before)
+
+
+def test_hand_values_of_a_two_pixel_row(threads):
+    # C = [[0, 10], [10, 0]], P1 = 3, P2 = 20, 4 paths. Left to right: [0, 10], then [10 + 0, 0 + min(10, 0 + 3)] =
+    # [10, 3]; right to left: [0 + min(10, 0 + 3), 10 + 0] = [3, 10], then [10, 0]; the vertical paths start at
+    # every pixel of a one-row image (L = C, twice). S = [[3, 40], [40, 3]].
+    cost = np.array([[[0, 10], [10, 0]]], np.uint8)
+    sol = semi_global_matching(CostVolume(cost, 0, 63.0), paths=4, p1=3, p2=20)
+    np.testing.assert_array_equal(sol.volume.data, [[[3, 40], [40, 3]]])
+    np.testing.assert_array_equal(sol.disparity, [[0.0, 1.0]])
+    # right pixel 0: S[0, 0] = 3 ties S[1, 1] = 3, the smaller disparity wins; right pixel 1 sees only S[1, 0]
+    np.testing.assert_array_equal(sol.winners.right_index, [[0, 0]])
+
+
+@pytest.mark.parametrize("n_disp", [8, 13, 19, 70])
+def test_lane_padding_and_both_drivers_match_the_reference(threads, n_disp):
+    # disparity counts below, at and past a multiple of the padded lane count, with the edge rule, d_min = 3
+    rng = np.random.default_rng(n_disp)
+    cost = rng.integers(0, 63, (7, 12, n_disp)).astype(np.uint8)
+    guide = rng.integers(0, 255, (7, 12)).astype(np.uint8)
+    sol = semi_global_matching(CostVolume(cost, 3, 63.0), guide, paths=8, p1=4, p2=60, p2_mode="edge")
+    ref = reference_sgm(cost, 4, 60, 8, guide=guide.astype(np.float32), mode="edge")
+    np.testing.assert_array_equal(sol.volume.data.astype(np.int64), ref)
+    np.testing.assert_array_equal(sol.disparity, np.argmin(ref, axis=2) + 3.0)
+    h, w, _ = ref.shape
+    right = np.full((h, w), -1)
+    for xr in range(w):
+        lanes = [(ref[:, xr + 3 + i, i], i) for i in range(n_disp) if xr + 3 + i < w]
+        if lanes:
+            stack = np.stack([v for v, _ in lanes], axis=1)
+            right[:, xr] = np.array([i for _, i in lanes])[np.argmin(stack, axis=1)]
+    np.testing.assert_array_equal(sol.winners.right_index, right)

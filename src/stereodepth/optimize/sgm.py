@@ -32,6 +32,7 @@ from __future__ import annotations
 from collections import namedtuple
 from typing import Literal
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -50,34 +51,66 @@ _VERTICAL = {
     8: [(1, 1), (1, 0), (1, -1)],
     16: [(1, 1), (1, 0), (1, -1), (1, 2), (2, 1), (2, -1), (1, -2)],
 }
-_ROW_BLOCK = 1  # rows per parallel task of the horizontal paths
+_LANES = 8  # path lanes are padded to a multiple of this: LLVM's vector loops then leave no scalar tail
 _SENTINEL = 16383  # "no such disparity" in the path buffers; + P1 still fits int16
 _MAX_PATH_COST = 8191  # C_max + P2 after scaling: keeps int16 path costs and the uint16 sum of up to 8 paths exact
 
 
 @njit(cache=True, inline="always")
-def _step(c, prev, lcur, a, p1, lim, mp, n_disp):
-    # One path step at one pixel, in 16-bit lanes: every result is cast back to its type so LLVM keeps i16 vectors.
+def _step(c, prev, lcur, a, p1, lim, mp, n, first):
+    # One path step at one pixel over the n (padded) lanes, in 16-bit lanes: every result is cast back to its type
+    # so that LLVM keeps i16 vectors. ``first``: the pixel's first path stores its costs in ``a``, the others add.
     m = np.int16(_SENTINEL)
-    for d in range(n_disp):
-        t = np.int16(min(prev[d], prev[d + 2]) + p1)
-        t = min(min(prev[d + 1], t), lim)
-        v = np.int16(np.int16(t - mp) + np.int16(c[d]))
-        lcur[d + 1] = v
-        a[d] = np.uint16(a[d] + v)
-        m = min(m, v)
+    if first:
+        for d in range(n):
+            t = np.int16(min(prev[d], prev[d + 2]) + p1)
+            t = min(min(prev[d + 1], t), lim)
+            v = np.int16(np.int16(t - mp) + c[d])
+            lcur[d + 1] = v
+            a[d] = np.uint16(v)
+            m = min(m, v)
+    else:
+        for d in range(n):
+            t = np.int16(min(prev[d], prev[d + 2]) + p1)
+            t = min(min(prev[d + 1], t), lim)
+            v = np.int16(np.int16(t - mp) + c[d])
+            lcur[d + 1] = v
+            a[d] = np.uint16(a[d] + v)
+            m = min(m, v)
     return m
 
 
 @njit(cache=True, inline="always")
-def _start(c, lcur, a, n_disp):
+def _start(c, lcur, a, n, first):
     m = np.int16(_SENTINEL)
-    for d in range(n_disp):
-        v = np.int16(c[d])
-        lcur[d + 1] = v
-        a[d] = np.uint16(a[d] + v)
-        m = min(m, v)
+    if first:
+        for d in range(n):
+            v = c[d]
+            lcur[d + 1] = v
+            a[d] = np.uint16(v)
+            m = min(m, v)
+    else:
+        for d in range(n):
+            v = c[d]
+            lcur[d + 1] = v
+            a[d] = np.uint16(a[d] + v)
+            m = min(m, v)
     return m
+
+
+@njit(cache=True, inline="always")
+def _copy(src, dst, n):
+    # dst[:n] = src[:n] in whole vectors: the lanes past the last multiple of _LANES are copied again by a last
+    # chunk that overlaps the one before (a copy may repeat a lane; LLVM's scalar tail would cost more)
+    if n < _LANES:
+        for d in range(n):
+            dst[d] = src[d]
+        return
+    body = n - n % _LANES
+    for d in range(body):
+        dst[d] = src[d]
+    for d in range(n - _LANES, n):
+        dst[d] = src[d]
 
 
 #: How P2 follows the reference image (see the module docstring).
@@ -105,21 +138,40 @@ def _penalty(guide, y, x, py, px, pen):
 
 
 @njit(cache=True)
-def _vertical_sweep(cost, guide, dirs, pen, acc, sign):
-    # sign = +1: rows top to bottom, the paths come from p - (dy, dx); sign = -1: bottom to top, from p + (dy, dx).
-    # The previous pixels lie on rows already done, kept in a ring of 3 rows indexed by the step count.
+def _sweep(cost, guide, dirs, pen, acc, sign, add, d_min, best_idx, best_cost, right_idx):
+    # sign = +1: rows top to bottom, the paths come from p - (dy, dx) and from the left neighbour; sign = -1: rows
+    # bottom to top, from p + (dy, dx) and from the right neighbour. A row is done one path at a time over all its
+    # pixels (the buffers one path touches stay in L2; all paths at each pixel in turn thrash it). The vertical paths'
+    # previous pixels lie on rows already done, kept in a ring of 3 rows indexed by the step count.
+    # Each pixel's costs and path sums have n_pad >= n_disp lanes (a multiple of _LANES, so that LLVM's vector
+    # loops leave no scalar tail): the extra cost lanes hold _SENTINEL, so their path costs stay >= _SENTINEL, above
+    # every real one, and change neither a real lane nor a minimum. add = False: acc[y, x] = the sweep's sum; True:
+    # acc[y, x] += it, and each finished row's winners are taken while it is in cache.
     h, w, n_disp = cost.shape
+    n_pad = (n_disp + _LANES - 1) // _LANES * _LANES
     n_dirs = dirs.shape[0]
     pad = 2
     sentinel = np.int16(_SENTINEL)
-    lbuf = np.zeros((n_dirs, 3, w + 2 * pad, n_disp + 2), np.int16)
+    lbuf = np.full((n_dirs, 3, w + 2 * pad, n_pad + 2), sentinel, np.int16)
     mbuf = np.zeros((n_dirs, 3, w + 2 * pad), np.int16)
-    lbuf[:, :, :, 0] = sentinel
-    lbuf[:, :, :, n_disp + 1] = sentinel
+    hbuf = np.full((2, n_pad + 2), sentinel, np.int16)
+    cb = np.full((w, n_pad), sentinel, np.int16)
+    srow = np.empty((w, n_pad), np.uint16)
+    old = np.zeros(n_pad, np.uint16)
     for i in range(h):
         y = i if sign > 0 else h - 1 - i
         cur = i % 3
-        acc[y] = 0  # acc may be recycled scratch; zeroed here a row at a time, while the row is in cache
+        for x in range(w):
+            _copy(cost[y, x], cb[x], n_disp)
+        hm = np.int16(0)
+        for j in range(w):
+            x = j if sign > 0 else w - 1 - j
+            hcur = hbuf[j & 1]
+            if j == 0:
+                hm = _start(cb[x], hcur, srow[x], n_pad, True)
+            else:
+                pen2 = _penalty(guide, y, x, y, x - sign, pen)
+                hm = _step(cb[x], hbuf[1 - (j & 1)], hcur, srow[x], pen.p1, np.int16(hm + pen2), hm, n_pad, True)
         for k in range(n_dirs):
             dy = dirs[k, 0]
             dx = dirs[k, 1] * sign
@@ -129,70 +181,47 @@ def _vertical_sweep(cost, guide, dirs, pen, acc, sign):
                 px = x - dx
                 lcur = lbuf[k, cur, x + pad]
                 if i < dy or px < 0 or px >= w:
-                    m = _start(cost[y, x], lcur, acc[y, x], n_disp)
+                    m = _start(cb[x], lcur, srow[x], n_pad, False)
                 else:
                     mp = mbuf[k, ring, px + pad]
                     pen2 = _penalty(guide, y, x, py, px, pen)
-                    m = _step(cost[y, x], lbuf[k, ring, px + pad], lcur, acc[y, x], pen.p1, np.int16(mp + pen2), mp,
-                              n_disp)
+                    m = _step(cb[x], lbuf[k, ring, px + pad], lcur, srow[x], pen.p1, np.int16(mp + pen2), mp, n_pad,
+                              False)
                 mbuf[k, cur, x + pad] = m
+        for x in range(w):
+            a = acc[y, x]
+            sx = srow[x]
+            if add:
+                _copy(a, old, n_disp)
+                for d in range(n_pad):
+                    sx[d] = np.uint16(sx[d] + old[d])
+            _copy(sx, a, n_disp)
+        if add:
+            row_winners(acc[y], d_min, best_idx[y], best_cost[y], best_cost[y], right_idx[y], with_second=False)
+
+
+@njit(parallel=True, cache=True)
+def _both_sweeps(cost, guide, dirs, pen, acc_f, acc_b, d_min, best_idx, best_cost, right_idx):
+    # the two sweeps in two threads, each into its own sum; then S = their sum and its winners, row by row
+    for k in prange(2):
+        if k == 0:
+            _sweep(cost, guide, dirs, pen, acc_f, 1, False, d_min, best_idx, best_cost, right_idx)
+        else:
+            _sweep(cost, guide, dirs, pen, acc_b, -1, False, d_min, best_idx, best_cost, right_idx)
+    for y in prange(cost.shape[0]):
+        a = acc_f[y]
+        o = acc_b[y]
+        for x in range(a.shape[0]):
+            for d in range(a.shape[1]):
+                a[x, d] = np.uint16(a[x, d] + o[x, d])
+        row_winners(a, d_min, best_idx[y], best_cost[y], best_cost[y], right_idx[y], with_second=False)
 
 
 @njit(cache=True)
-def _horizontal_rows(cost, guide, pen, acc, y0, y1, sign):
-    # The left-to-right (sign = +1) or right-to-left (-1) path on rows y0..y1-1. The rows are interleaved so that a
-    # pixel's path costs are read back several steps after they were written (reading them at once stalls on
-    # store-to-load forwarding).
-    h, w, n_disp = cost.shape
-    n_rows = y1 - y0
-    sentinel = np.int16(_SENTINEL)
-    lbuf = np.zeros((n_rows, 2, n_disp + 2), np.int16)
-    mbuf = np.zeros((n_rows, 2), np.int16)
-    lbuf[:, :, 0] = sentinel
-    lbuf[:, :, n_disp + 1] = sentinel
-    x = 0 if sign > 0 else w - 1
-    for r in range(n_rows):
-        mbuf[r, 0] = _start(cost[y0 + r, x], lbuf[r, 0], acc[y0 + r, x], n_disp)
-    for i in range(1, w):
-        x = i if sign > 0 else w - 1 - i
-        px = x - sign
-        cur = i & 1
-        prv = 1 - cur
-        for r in range(n_rows):
-            y = y0 + r
-            mp = mbuf[r, prv]
-            pen2 = _penalty(guide, y, x, y, px, pen)
-            mbuf[r, cur] = _step(cost[y, x], lbuf[r, prv], lbuf[r, cur], acc[y, x], pen.p1, np.int16(mp + pen2), mp,
-                                 n_disp)
-
-
-@njit(parallel=True, cache=True)
-def _vertical_both(cost, guide, dirs, pen, acc_f, acc_b):
-    for s in prange(2):
-        if s == 0:
-            _vertical_sweep(cost, guide, dirs, pen, acc_f, 1)
-        else:
-            _vertical_sweep(cost, guide, dirs, pen, acc_b, -1)
-
-
-@njit(parallel=True, cache=True)
-def _horizontal_both_and_sum(cost, guide, pen, acc_f, acc_b, block, d_min, best_idx, best_cost, second_cost,
-                             right_idx):
-    # the horizontal paths of a block of rows, then the sum of all paths and the winners of each finished row
-    h = cost.shape[0]
-    n_blocks = (h + block - 1) // block
-    for b in prange(n_blocks):
-        y0 = b * block
-        y1 = min(h, y0 + block)
-        _horizontal_rows(cost, guide, pen, acc_f, y0, y1, 1)
-        _horizontal_rows(cost, guide, pen, acc_b, y0, y1, -1)
-        for y in range(y0, y1):
-            a = acc_f[y]
-            o = acc_b[y]
-            for x in range(a.shape[0]):
-                for d in range(a.shape[1]):
-                    a[x, d] = np.uint16(a[x, d] + o[x, d])
-            row_winners(a, d_min, best_idx[y], best_cost[y], second_cost[y], right_idx[y], with_second=False)
+def _sweeps_in_turn(cost, guide, dirs, pen, acc, d_min, best_idx, best_cost, right_idx):
+    # one thread: the second sweep adds into the first one's sum and takes each finished row's winners
+    _sweep(cost, guide, dirs, pen, acc, 1, False, d_min, best_idx, best_cost, right_idx)
+    _sweep(cost, guide, dirs, pen, acc, -1, True, d_min, best_idx, best_cost, right_idx)
 
 
 def _integer_costs(volume: CostVolume, paths: int, p1: float, p2: float):
@@ -259,15 +288,15 @@ def _aggregate(volume, left, paths, p1, p2, p2_mode, edge_threshold, edge_diviso
     else:
         guide = np.zeros((h, w), np.float32)
     dirs = np.array(_VERTICAL[paths], np.int64)
-    acc_f = scratch("sgm_path_sum", (h, w, n_disp), np.uint16)
-    acc_b = scratch("sgm_backward_paths", (h, w, n_disp), np.uint16)
     pen = Penalties(np.int16(ip1), np.int16(ip2), _P2_MODES[p2_mode], float(edge_threshold), float(edge_divisor))
-    _vertical_both(cost, guide, dirs, pen, acc_f, acc_b)
     win = Winners(np.empty((h, w), np.int32), np.empty((h, w), np.float32), None, np.empty((h, w), np.int32))
-    unused_second = np.empty((1, 1), np.float32)[np.zeros(h, np.int64)]  # (h, 1) rows, never written
-    _horizontal_both_and_sum(cost, guide, pen, acc_f, acc_b, _ROW_BLOCK, volume.d_min, win.index, win.cost,
-                             unused_second, win.right_index)
-    del acc_b
+    acc_f = scratch("sgm_path_sum", (h, w, n_disp), np.uint16)
+    if numba.get_num_threads() > 1:
+        acc_b = scratch("sgm_backward_paths", (h, w, n_disp), np.uint16)
+        _both_sweeps(cost, guide, dirs, pen, acc_f, acc_b, volume.d_min, win.index, win.cost, win.right_index)
+        del acc_b
+    else:
+        _sweeps_in_turn(cost, guide, dirs, pen, acc_f, volume.d_min, win.index, win.cost, win.right_index)
     smoothed = CostVolume(acc_f, volume.d_min, float(paths * (volume.invalid_cost * scale + ip2)))
     return smoothed, win
 

@@ -51,26 +51,38 @@ def row_winners(row, d_min, best_idx, best_cost, second_cost, right_idx, with_se
         m = c[0]
         for d in range(1, n_disp):
             m = min(m, c[d])
-        k = 0
-        while c[k] != m:
-            k += 1
+        # the first lane that holds the minimum, as a min-reduction that vectorises (a scan that stops does not)
+        k = np.int32(n_disp)
+        for d in range(n_disp):
+            k = min(k, np.int32(d) if c[d] == m else np.int32(n_disp))
+        if k == n_disp:
+            k = np.int32(0)  # a NaN minimum (c[0] NaN): no lane equals it
         best_idx[x] = k
         best_cost[x] = m
         if with_second:
             second_cost[x] = min(_min_range(c, 0, max(0, k - 1)), _min_range(c, min(n_disp, k + 2), n_disp))
-    # right pixel xr matches left xr + d_min + i: the argmin runs down a diagonal of the row, whose first minimum
-    # is found early, so the branch is well predicted
+    # Right pixel xr = x - d_min - i matches left pixel x at lane i. Visiting the left pixels in order visits each
+    # right pixel's lanes in increasing i, so a strict < keeps the first minimum, as a scan down its diagonal
+    # would; the lanes of one left pixel are consecutive right pixels, here stored backwards (r = w - 1 - xr) so
+    # that they run forwards in memory and the loop vectorises.
+    r_best = np.full(w, np.float32(np.inf), np.float32)
+    r_idx = np.full(w, -1, np.int32)
+    for x in range(w):
+        i_lo = max(0, x - d_min - w + 1)
+        i_hi = min(n_disp, x - d_min + 1)
+        if i_hi <= i_lo:
+            continue
+        r0 = w - 1 - x + d_min + i_lo
+        lanes = row[x, i_lo:i_hi]
+        best = r_best[r0:r0 + i_hi - i_lo]
+        idx = r_idx[r0:r0 + i_hi - i_lo]
+        for j in range(i_hi - i_lo):
+            v = np.float32(lanes[j])
+            better = v < best[j]
+            best[j] = v if better else best[j]
+            idx[j] = np.int32(i_lo + j) if better else idx[j]
     for xr in range(w):
-        i_lo = max(0, -d_min - xr)
-        i_hi = min(n_disp, w - d_min - xr)
-        k = -1
-        m = np.float32(np.inf)
-        for i in range(i_lo, i_hi):
-            v = np.float32(row[xr + d_min + i, i])
-            if v < m:
-                m = v
-                k = i
-        right_idx[xr] = k
+        right_idx[xr] = r_idx[w - 1 - xr]
 
 
 @njit(parallel=True, cache=True)
