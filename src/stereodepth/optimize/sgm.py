@@ -146,7 +146,7 @@ def _sweep(cost, guide, dirs, pen, acc, sign, add, d_min, best_idx, best_cost, r
     # Each pixel's costs and path sums have n_pad >= n_disp lanes (a multiple of _LANES, so that LLVM's vector
     # loops leave no scalar tail): the extra cost lanes hold _SENTINEL, so their path costs stay >= _SENTINEL, above
     # every real one, and change neither a real lane nor a minimum. add = False: acc[y, x] = the sweep's sum; True:
-    # acc[y, x] += it, and each finished row's winners are taken while it is in cache.
+    # acc[y, x] += it (the row's sums start from acc's), and each finished row's winners are taken in cache.
     h, w, n_disp = cost.shape
     n_pad = (n_disp + _LANES - 1) // _LANES * _LANES
     n_dirs = dirs.shape[0]
@@ -157,21 +157,22 @@ def _sweep(cost, guide, dirs, pen, acc, sign, add, d_min, best_idx, best_cost, r
     hbuf = np.full((2, n_pad + 2), sentinel, np.int16)
     cb = np.full((w, n_pad), sentinel, np.int16)
     srow = np.empty((w, n_pad), np.uint16)
-    old = np.zeros(n_pad, np.uint16)
     for i in range(h):
         y = i if sign > 0 else h - 1 - i
         cur = i % 3
         for x in range(w):
             _copy(cost[y, x], cb[x], n_disp)
+            if add:
+                _copy(acc[y, x], srow[x], n_disp)  # the lanes past n_disp are never read back
         hm = np.int16(0)
         for j in range(w):
             x = j if sign > 0 else w - 1 - j
             hcur = hbuf[j & 1]
             if j == 0:
-                hm = _start(cb[x], hcur, srow[x], n_pad, True)
+                hm = _start(cb[x], hcur, srow[x], n_pad, not add)
             else:
                 pen2 = _penalty(guide, y, x, y, x - sign, pen)
-                hm = _step(cb[x], hbuf[1 - (j & 1)], hcur, srow[x], pen.p1, np.int16(hm + pen2), hm, n_pad, True)
+                hm = _step(cb[x], hbuf[1 - (j & 1)], hcur, srow[x], pen.p1, np.int16(hm + pen2), hm, n_pad, not add)
         for k in range(n_dirs):
             dy = dirs[k, 0]
             dx = dirs[k, 1] * sign
@@ -189,13 +190,7 @@ def _sweep(cost, guide, dirs, pen, acc, sign, add, d_min, best_idx, best_cost, r
                               False)
                 mbuf[k, cur, x + pad] = m
         for x in range(w):
-            a = acc[y, x]
-            sx = srow[x]
-            if add:
-                _copy(a, old, n_disp)
-                for d in range(n_pad):
-                    sx[d] = np.uint16(sx[d] + old[d])
-            _copy(sx, a, n_disp)
+            _copy(srow[x], acc[y, x], n_disp)
         if add:
             row_winners(acc[y], d_min, best_idx[y], best_cost[y], best_cost[y], right_idx[y], with_second=False)
 
