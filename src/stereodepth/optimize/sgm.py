@@ -20,11 +20,12 @@ P2 can follow the intensity step along the path, so that depth edges may sit on 
   Zbontar & LeCun's MC-CNN, JMLR 2016).
 
 Paths: 4 (horizontal and vertical), 8 (plus the diagonals) or 16 (plus the knight moves (1, 2), (2, 1), ...).
-The paths that come from above are swept in one pass over the rows, those from below in a second, reversed pass,
-in two threads, each into its own accumulator. The two horizontal paths then run in parallel over the rows, and
-each finished row is summed and its winners taken while it is in cache. (Sweeping the horizontal paths over the
-transposed volume avoids the store-to-load stalls of a step that reads back what it has just written, but costs
-as much again in transposition; measured, the row version was no slower.)
+Half the paths are swept in one pass over the rows, top to bottom: those that come from above and the one from the
+left neighbour; the other half (from below and from the right) in a second pass, bottom to top. So the volume is
+read twice, as in OpenCV's full-DP mode. A row is done one path at a time over all its pixels, with the pixel's
+disparities padded to a multiple of 8 lanes (see _sweep). On one thread the second pass adds into the first one's
+sums and takes each finished row's winners while it is in cache; on two, the passes run at once into two sums that
+a last pass over the rows adds (the same integers either way).
 """
 
 from __future__ import annotations
@@ -43,9 +44,8 @@ from ..scratch import scratch
 from .solution import Solution
 from .wta import Winners, row_winners
 
-# (dy, dx): the path reaches p from p - (dy, dx), dy > 0. The forward sweep takes these; the backward sweep runs the
-# same code on the volume flipped in y and x, which turns them into their negatives. The two horizontal paths
-# (0, +-1) are computed row by row (see _horizontal_rows).
+# (dy, dx): the path reaches p from p - (dy, dx), dy > 0. The downward sweep takes these and (0, 1); the upward sweep
+# runs the same code with the signs flipped, which turns them into their negatives.
 _VERTICAL = {
     4: [(1, 0)],
     8: [(1, 1), (1, 0), (1, -1)],
