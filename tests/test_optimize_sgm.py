@@ -149,7 +149,7 @@ def test_hand_values_of_a_two_pixel_row(threads):
     np.testing.assert_array_equal(sol.winners.right_index, [[0, 0]])
 
 
-@pytest.mark.parametrize("n_disp", [8, 13, 19, 70])
+@pytest.mark.parametrize("n_disp", [1, 8, 13, 19, 70])
 def test_lane_padding_and_both_drivers_match_the_reference(threads, n_disp):
     # disparity counts below, at and past a multiple of the padded lane count, with the edge rule, d_min = 3
     rng = np.random.default_rng(n_disp)
@@ -167,3 +167,11 @@ def test_lane_padding_and_both_drivers_match_the_reference(threads, n_disp):
             stack = np.stack([v for v, _ in lanes], axis=1)
             right[:, xr] = np.array([i for _, i in lanes])[np.argmin(stack, axis=1)]
     np.testing.assert_array_equal(sol.winners.right_index, right)
+
+
+@pytest.mark.parametrize("shape", [(1, 1, 3), (1, 9, 10), (6, 1, 9), (2, 3, 17)])
+def test_thin_images_match_the_reference(threads, shape):
+    # one-pixel-wide or one-row images: every path starts at the border, the rings and row buffers stay in bounds
+    cost = np.random.default_rng(sum(shape)).integers(0, 63, shape).astype(np.uint8)
+    got = aggregate_paths(CostVolume(cost, 0, 63.0), paths=16, p1=4, p2=60).data
+    np.testing.assert_array_equal(got.astype(np.int64), reference_sgm(cost, 4, 60, 16))
