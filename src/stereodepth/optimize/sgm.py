@@ -137,7 +137,7 @@ def _penalty(guide, y, x, py, px, pen):
     return p2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _sweep(cost, guide, dirs, pen, acc, sign, add, d_min, best_idx, best_cost, right_idx):
     # sign = +1: rows top to bottom, the paths come from p - (dy, dx) and from the left neighbour; sign = -1: rows
     # bottom to top, from p + (dy, dx) and from the right neighbour. A row is done one path at a time over all its
@@ -212,9 +212,10 @@ def _both_sweeps(cost, guide, dirs, pen, acc_f, acc_b, d_min, best_idx, best_cos
         row_winners(a, d_min, best_idx[y], best_cost[y], best_cost[y], right_idx[y], with_second=False)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _sweeps_in_turn(cost, guide, dirs, pen, acc, d_min, best_idx, best_cost, right_idx):
-    # one thread: the second sweep adds into the first one's sum and takes each finished row's winners
+    # one thread: the second sweep adds into the first one's sum and takes each finished row's winners. Without the
+    # GIL, as a parallel kernel runs: the video loop's reader and writer threads go on meanwhile
     _sweep(cost, guide, dirs, pen, acc, 1, False, d_min, best_idx, best_cost, right_idx)
     _sweep(cost, guide, dirs, pen, acc, -1, True, d_min, best_idx, best_cost, right_idx)
 
