@@ -175,3 +175,12 @@ def test_thin_images_match_the_reference(threads, shape):
     cost = np.random.default_rng(sum(shape)).integers(0, 63, shape).astype(np.uint8)
     got = aggregate_paths(CostVolume(cost, 0, 63.0), paths=16, p1=4, p2=60).data
     np.testing.assert_array_equal(got.astype(np.int64), reference_sgm(cost, 4, 60, 16))
+
+
+def test_one_thread_kernels_release_the_gil():
+    # the video loop decodes and encodes in Python threads while a frame is matched on one Numba thread; a kernel
+    # that held the GIL would stall them for the whole SGM
+    from stereodepth.optimize import sgm
+
+    assert sgm._sweeps_in_turn.targetoptions.get("nogil") is True
+    assert sgm._sweep.targetoptions.get("nogil") is True
