@@ -13,7 +13,7 @@ from numba import njit
 from ..errors import InvalidInputError
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # the video loop decodes and writes frames in other threads meanwhile
 def _speckles(disp, max_size, max_diff, out):
     h, w = disp.shape
     label = np.zeros((h, w), np.int32)
