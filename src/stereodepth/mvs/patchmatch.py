@@ -76,6 +76,14 @@ class PatchMatchParams:
             within 1 % on fountain-P11 (benchmarks/speed_mvs.py, RESULTS.md "Multi-view PatchMatch, 3x").
         converged: a neighbour's plane within this relative depth of the pixel's own (and 1 - cos of the normal
             angle) is not tried (default 1e-7: only the same plane).
+        levels: image scales, coarse to fine (mvs/coarse_to_fine.py). Default (None): 2 when every view's shorter
+            side is at least 512 px (fountain-P11 at half size), else 1 (one scale, the passes above). With 2 or
+            more, the scene scaled by 2^-(levels-1) runs the passes above, and each finer level (twice the
+            resolution) starts from the coarser planes and runs ``fine_iterations`` photometric iterations
+            (default 1), then ``fine_geometric_iterations`` geometric ones (default 0) against the sources' maps
+            of this level (or, without fine photometric iterations, the coarser level's, upsampled); the
+            perturbation keeps halving from where the coarser level left it. On fountain-P11 at 768x512, 2 levels
+            take about half the work for 96 % within 1 % (benchmarks/RESULTS.md, "coarse to fine").
         seed: random seed (default 0).
         memory_budget: bytes for the per-view arrays (default: the package's).
     """
@@ -99,6 +107,9 @@ class PatchMatchParams:
     trials: int = 2
     full_trials: int = 1
     window_pattern: str = "checker"
+    levels: int | None = None
+    fine_iterations: int = 1
+    fine_geometric_iterations: int = 0
     seed: int = 0
     memory_budget: int | None = None
 
@@ -119,6 +130,19 @@ class PatchMatchParams:
         keep = np.ones(i.shape, bool) if self.window_pattern == "full" else (i + j) % 2 == 0
         return np.ascontiguousarray(np.stack([grid[i[keep]], grid[j[keep]]], axis=1).astype(np.int64))
 
+    def level_count(self, scene: Scene) -> int:
+        """The levels of a run on ``scene``: ``levels``, or the default above."""
+        if self.levels is not None:
+            return self.levels
+        return 2 if min(min(v.size) for v in scene.views) >= 512 else 1
+
+    def passes(self, levels: int) -> int:
+        """The passes over the views of a run with ``levels`` levels (each reports every view once to its
+        ``progress``): photometric, geometric if any, at the coarsest level, the same with the fine iterations
+        at each finer one."""
+        fine = int(self.fine_iterations > 0) + int(self.fine_geometric_iterations > 0)
+        return 1 + int(self.geometric_iterations > 0) + (levels - 1) * fine
+
     def check(self) -> None:
         if self.n_sources < 1 or not 1 <= self.best_k:
             raise InvalidInputError(f"n_sources and best_k must be >= 1, got {self.n_sources}, {self.best_k}")
@@ -131,6 +155,11 @@ class PatchMatchParams:
             raise InvalidInputError(f"trials must be 2 or 4 and full_trials >= 0, got {self.trials}, {self.full_trials}")
         if self.window_pattern not in ("full", "checker"):
             raise InvalidInputError(f"window_pattern must be 'full' or 'checker', got {self.window_pattern!r}")
+        fine = (self.fine_iterations, self.fine_geometric_iterations)
+        if (self.levels is not None and self.levels < 1) or min(fine) < 0 or (self.levels != 1 and sum(fine) < 1):
+            raise InvalidInputError(f"need levels >= 1 (or None), fine_iterations and fine_geometric_iterations "
+                                    f">= 0, one of them >= 1 unless levels is 1; got levels={self.levels}, "
+                                    f"fine_iterations={fine[0]}, fine_geometric_iterations={fine[1]}")
         if not self.agree >= 0:
             raise InvalidInputError(f"agree must be >= 0, got {self.agree}")
 
@@ -177,7 +206,7 @@ class _Sources:
 
 def patchmatch_view(scene: Scene, ref: int, sources: list[int], params: PatchMatchParams = PatchMatchParams(),
                     depth_range=None, grays: dict | None = None, source_depths: dict | None = None,
-                    init: DepthNormal | None = None, unfiltered: bool = False) -> DepthNormal:
+                    init: DepthNormal | None = None, unfiltered: bool = False, level: int = 0) -> DepthNormal:
     """PatchMatch depth and normals for view ``ref`` against ``sources``.
 
     ``source_depths`` (view index -> depth map) switches on geometric consistency; ``init`` starts from an
@@ -185,7 +214,9 @@ def patchmatch_view(scene: Scene, ref: int, sources: list[int], params: PatchMat
     a dict that is filled in, or a mapping that loads on demand such as the workspace's).
     ``unfiltered``: keep every pixel's depth and normal (the cost is +inf where the texture is below
     ``min_texture``), for a later pass to start from; by default pixels over ``max_cost`` or under
-    ``min_texture`` are NaN.
+    ``min_texture`` are NaN. ``level`` > 0: a finer level of ``params.levels`` (``init`` from the coarser one):
+    ``fine_iterations`` photometric iterations instead of ``iterations``, the perturbation continuing the coarser
+    levels' schedule.
     """
     from . import patchmatch_kernels as pmk
     from .patchmatch_cost import CostConfig, CostData, bilateral_weights
@@ -234,13 +265,17 @@ def patchmatch_view(scene: Scene, ref: int, sources: list[int], params: PatchMat
     pmk.initial_costs(depth, normal, cost, photo, data, config)
     changed = np.full((h, w), pmk.UNCHANGED, np.int32)
     evals = np.zeros(h, np.int64)
-    n_iter = params.geometric_iterations if geo else params.iterations
+    photo_iter = params.iterations if level == 0 else params.fine_iterations
+    n_iter = (params.geometric_iterations if level == 0 else params.fine_geometric_iterations) if geo else photo_iter
+    # iterations run before this pass, at this level and the coarser ones
+    before = (photo_iter if geo else 0) + (params.iterations + params.geometric_iterations + (level - 1) * (
+        params.fine_iterations + params.fine_geometric_iterations) if level else 0)
     for it in range(n_iter):
         settings = pmk.PassConfig(seed=params.seed, inv_near=inv_near, inv_far=inv_far,
-                                  iteration=it + (100 if geo else 0),
-                                  perturb=0.5 ** (it + (params.iterations if geo else 0) + 1),
+                                  iteration=it + (100 if geo else 0) + 1000 * level,
+                                  perturb=0.5 ** (it + before + 1),
                                   converged=float(params.converged),
-                                  trials=4 if it < params.full_trials and not geo else params.trials)
+                                  trials=4 if it < params.full_trials and not geo and not level else params.trials)
         for colour in (0, 1):
             pmk.red_black_pass(colour, 2 * it + colour, depth, normal, cost, photo, changed, evals, data, config,
                                settings, OFFSETS)
@@ -291,54 +326,107 @@ def patchmatch_into(store, params: PatchMatchParams = PatchMatchParams(), views:
     store already holds are skipped (a resumed run), and the other views' first-pass maps are read back from the
     store when the geometric pass needs them, so only the store's cache holds more than one view. ``run_pass``
     runs one pass's views (default :func:`~stereodepth.mvs.distributed.run_local`, in order, in this process;
-    :class:`~stereodepth.mvs.distributed.DaskViews` sends them to Dask workers)."""
-    from functools import partial
-
+    :class:`~stereodepth.mvs.distributed.DaskViews` sends them to Dask workers). With ``params.levels`` > 1 the
+    coarser levels run first, here and in memory (their maps are small), for the views still to finish and
+    their sources; their passes are reported as "coarse photometric" and "coarse geometric"."""
     from .distributed import run_local
     from .view_selection import select_source_views
-    from .workspace import FINAL, FIRST
+    from .workspace import FINAL
 
     params.check()
-    run_pass = run_pass or run_local
     scene = store.scene
     views = list(range(len(scene))) if views is None else list(views)
     sources = {i: select_source_views(scene, i, params.n_sources) for i in views}
     ranges = {i: (check_depth_range(depth_range) if depth_range is not None else scene.depth_range_of(i))
               for i in views}
-    geometric = params.geometric_iterations > 0
     todo = [i for i in views if not store.done(FINAL, i)]
-    # a first pass is needed for a view still to finish and for the sources of those views
-    need = set(todo) | {s for i in todo for s in sources[i] if s in sources} if geometric else set(todo)
-    first = [i for i in views if i in need and not store.done(FIRST if geometric else FINAL, i)]
-    run_pass(store, "photometric", views, first, partial(photometric_step, params, sources, ranges, geometric),
-             progress)
-    if geometric:
-        run_pass(store, "geometric", views, todo, partial(geometric_step, params, sources, ranges), progress)
+    top = params.level_count(scene) - 1
+    prior = _coarser(scene, params, top, views, sources, ranges, todo, progress) if top and todo else None
+    _level(store, params, top, top, views, todo, sources, ranges, prior, progress, run_pass or run_local, False)
     store.finish()
 
 
-def photometric_step(params: PatchMatchParams, sources: dict, ranges: dict, geometric: bool, store, i: int) -> None:
-    """View ``i``'s first pass into ``store``; before a geometric pass, every pixel keeps its plane (unfiltered):
-    the pass starts from it (COLMAP does the same)."""
+def _with_sources(views: list[int], todo: list[int], sources: dict) -> list[int]:
+    need = set(todo) | {s for i in todo for s in sources[i] if s in sources}
+    return [i for i in views if i in need]
+
+
+def _coarser(scene: Scene, params: PatchMatchParams, level: int, views, sources, ranges, todo, progress):
+    """(the scene at half the resolution of ``scene``, view -> its unfiltered final maps of level ``level`` - 1)
+    for ``todo`` and their sources, computed in memory."""
+    from .distributed import run_local
+    from .workspace import FINAL, MemoryStore
+
+    coarse = scene.scaled(0.5)
+    need = _with_sources(views, todo, sources)
+    prior = _coarser(coarse, params, level - 1, views, sources, ranges, need, progress) if level > 1 else None
+    store = MemoryStore(coarse)
+    _level(store, params, level - 1, None, views, need, sources, ranges, prior, progress, run_local, True)
+    return coarse, {i: store.load(FINAL, i) for i in need}
+
+
+def _level(store, params: PatchMatchParams, level: int, top: int | None, views, todo, sources, ranges, prior,
+           progress, run_pass, unfiltered: bool) -> None:
+    """The passes of level ``level`` (``top``: the finest, None for a coarser one) for ``todo`` into ``store``
+    (FINAL; FIRST for the photometric pass before a geometric one). ``prior``: (coarser scene, its maps) or None
+    at level 0."""
+    from functools import partial
+
     from .workspace import FINAL, FIRST
 
-    res = patchmatch_view(store.scene, i, sources[i], params, ranges[i], store.grays(), unfiltered=geometric)
+    geometric = (params.geometric_iterations if level == 0 else params.fine_geometric_iterations) > 0
+    photometric = level == 0 or params.fine_iterations > 0
+    prefix = "" if level == top else "coarse "
+    if photometric:
+        need = _with_sources(views, todo, sources) if geometric else todo
+        first = [i for i in need if not store.done(FIRST if geometric else FINAL, i)]
+        run_pass(store, prefix + "photometric", views, first,
+                 partial(photometric_step, params, sources, ranges, geometric, level=level, prior=prior,
+                         unfiltered=unfiltered), progress)
+    if geometric:
+        run_pass(store, prefix + "geometric", views, todo,
+                 partial(geometric_step, params, sources, ranges, level=level,
+                         prior=None if photometric else prior, unfiltered=unfiltered), progress)
+
+
+def _upsampled(store, prior, i: int) -> DepthNormal:
+    from .coarse_to_fine import upsample_planes
+
+    coarse, maps = prior
+    return upsample_planes(coarse.views[i], store.scene.views[i], maps[i])
+
+
+def photometric_step(params: PatchMatchParams, sources: dict, ranges: dict, geometric: bool, store, i: int, *,
+                     level: int = 0, prior=None, unfiltered: bool = False) -> None:
+    """View ``i``'s first pass into ``store``; before a geometric pass, every pixel keeps its plane (unfiltered):
+    the pass starts from it (COLMAP does the same). ``prior`` (a coarser level's scene and maps) gives the
+    starting planes; ``unfiltered`` keeps every plane in the final maps too (a coarser level's)."""
+    from .workspace import FINAL, FIRST
+
+    init = _upsampled(store, prior, i) if prior is not None else None
+    res = patchmatch_view(store.scene, i, sources[i], params, ranges[i], store.grays(), init=init,
+                          unfiltered=geometric or unfiltered, level=level)
     store.save(FIRST if geometric else FINAL, i, res)
 
 
-def geometric_step(params: PatchMatchParams, sources: dict, ranges: dict, store, i: int) -> None:
+def geometric_step(params: PatchMatchParams, sources: dict, ranges: dict, store, i: int, *, level: int = 0,
+                   prior=None, unfiltered: bool = False) -> None:
     """View ``i``'s geometric pass into ``store``, against its sources' filtered first-pass depths (a source
-    outside the run's views has none)."""
+    outside the run's views has none); with ``prior`` (a coarser level's scene and maps, upsampled) instead of
+    this level's first pass."""
     from .workspace import FINAL, FIRST
 
     scene = store.scene
 
+    def first(s: int) -> DepthNormal:
+        return store.load(FIRST, s) if prior is None else _upsampled(store, prior, s)
+
     def filtered(s: int) -> np.ndarray:
         if s not in sources:
             return np.full(scene.views[s].size[::-1], np.nan, np.float32)
-        r = store.load(FIRST, s)
+        r = first(s)
         return np.where(r.cost <= params.max_cost, r.depth, np.nan).astype(np.float32)
 
     src_depths = {s: filtered(s) for s in sources[i]}
     store.save(FINAL, i, patchmatch_view(scene, i, sources[i], params, ranges[i], store.grays(), src_depths,
-                                         init=store.load(FIRST, i)))
+                                         init=first(i), unfiltered=unfiltered, level=level))
