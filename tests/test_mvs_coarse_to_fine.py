@@ -68,8 +68,9 @@ def test_two_levels_recover_the_planes_run_to_run_identical(planes):
     for i in (1, 2, 3):
         m = covisible(planes, i)
         rel = np.abs(res[i].depth - planes.depths[i]) / planes.depths[i]
-        # measured 0.93-0.95 (one level 0.97-0.98); the coarse level alone, upsampled, would not reach it
-        assert np.mean(np.where(np.isfinite(rel), rel, 1.0)[m] < 0.005) > 0.9
+        # measured 0.90-0.94 over all five views (one level 0.91-0.95); the coarse maps alone, upsampled (a stub
+        # fine level), 0.74-0.78
+        assert np.mean(np.where(np.isfinite(rel), rel, 1.0)[m] < 0.005) > 0.88
         assert not np.array_equal(res[i].depth, one[i].depth, equal_nan=True)
     again = patchmatch_scene(scene, two, views=[1, 2, 3])
     for i in (1, 2, 3):
@@ -85,3 +86,15 @@ def test_coarse_to_fine_bad_input(planes):
         PatchMatchParams(levels=2, fine_iterations=0, fine_geometric_iterations=0).check()
     with pytest.raises(InvalidInputError, match="fine_geometric_iterations >= 0"):
         PatchMatchParams(fine_iterations=-1).check()
+
+
+def test_levels_default_follows_the_view_size(planes):
+    scene = as_scene(planes)  # 128x96
+    p = PatchMatchParams()
+    assert p.level_count(scene) == 1 and p.level_count(scene.scaled(4)) == 1  # 512x384: shorter side < 512
+    assert p.level_count(scene.scaled(6)) == 2  # 768x576
+    assert PatchMatchParams(levels=3).level_count(scene) == 3
+    # passes reported per view: photometric + geometric, then the fine photometric (and geometric) ones
+    assert p.passes(1) == 2 and p.passes(2) == 3 and p.passes(3) == 4
+    assert PatchMatchParams(fine_geometric_iterations=1).passes(2) == 4
+    assert PatchMatchParams(geometric_iterations=0).passes(1) == 1

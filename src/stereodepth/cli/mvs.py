@@ -143,7 +143,12 @@ def run_dense(scene, output: Path, method: str, views: int, rng, min_views: int,
     from ..mvs.run import compute, write_outputs
 
     n = len(scene)
-    passes = 2 if method == "patchmatch" else 1  # voxels and planesweep report once per view
+    passes = 1  # voxels and planesweep report once per view
+    if method == "patchmatch":
+        from ..mvs.methods import patchmatch_params
+
+        pm = patchmatch_params(views, None, **params)
+        passes = pm.passes(pm.level_count(scene))
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   console=console, transient=False) as bar:
         task = bar.add_task(f"{method} on {n} views ({scene.views[0].size[0]}x{scene.views[0].size[1]})",
