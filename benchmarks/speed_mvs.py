@@ -3,7 +3,7 @@ beside it: fountain-P11 (11 views, 4 sources each, the package's defaults), phot
 fusion timed apart, scored as benchmarks/mvs.py does (share of the triangulated SIFT points whose depth is within
 1 %). Each run is its own process; runs of the two checkouts alternate, and the table gives medians.
 
-Usage: python benchmarks/speed_mvs.py --scale 0.25 [--base /work/base] [--repeats 1] [--params '{"levels": 2}']
+Usage: python benchmarks/speed_mvs.py --scale 0.25 [--base /work/base] [--repeats 1] [--params '{"levels": 1}']
        (--params: PatchMatchParams fields for this tree's runs only; "coarse" is the time of the coarser levels
        of a coarse-to-fine run, "photometric" and "geometric" those of the finest level)
        (--worker SRC: one run of the checkout whose src/ is SRC, printed as JSON; used by the parent)

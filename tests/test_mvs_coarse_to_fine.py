@@ -92,7 +92,7 @@ def test_levels_default_follows_the_view_size(planes):
     scene = as_scene(planes)  # 128x96
     p = PatchMatchParams()
     assert p.level_count(scene) == 1 and p.level_count(scene.scaled(4)) == 1  # 512x384: shorter side < 512
-    assert p.level_count(scene.scaled(6)) == 2  # 768x576
+    assert p.level_count(scene.scaled(6)) == 3  # 768x576
     assert PatchMatchParams(levels=3).level_count(scene) == 3
     # passes reported per view: photometric + geometric, then the fine photometric (and geometric) ones
     assert p.passes(1) == 2 and p.passes(2) == 3 and p.passes(3) == 4

@@ -3,10 +3,12 @@ geometric consistency guided multi-view stereo" (ACMM), CVPR 2019).
 
 The coarsest level (the scene scaled by 2^-(levels-1)) runs the full PatchMatch (photometric pass from random
 planes, then the geometric pass); every finer level doubles the resolution, starts each view from its coarser
-planes and runs ``fine_iterations`` photometric iterations (default 0) and the geometric pass, whose
-forward-backward term is measured against the sources' coarser depth maps, upsampled (or, with
-``fine_iterations`` > 0, this level's photometric maps). A plane moves to the finer grid unchanged: normals are
-camera-frame (the same at any image scale) and the plane through the coarse pixel's 3D point
+planes and runs ``fine_iterations`` photometric iterations (default 1), then ``fine_geometric_iterations``
+geometric ones (default 0), whose forward-backward term is measured against this level's photometric maps of the
+sources (or, with no fine photometric iteration, their coarser maps, upsampled). ACMM runs the geometric pass at
+every level; here one photometric iteration at the finer levels was as accurate on fountain-P11 and cheaper.
+
+A plane moves to the finer grid unchanged: normals are camera-frame (the same at any image scale) and the plane through the coarse pixel's 3D point
 ``X = z_c K_c⁻¹ (x_c, y_c, 1)`` with normal n meets the fine pixel's ray ``r_f = K_f⁻¹ (x_f, y_f, 1)`` at
 
     z_f = z_c (n · K_c⁻¹ (x_c, y_c, 1)) / (n · r_f),

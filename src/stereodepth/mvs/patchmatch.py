@@ -76,14 +76,15 @@ class PatchMatchParams:
             within 1 % on fountain-P11 (benchmarks/speed_mvs.py, RESULTS.md "Multi-view PatchMatch, 3x").
         converged: a neighbour's plane within this relative depth of the pixel's own (and 1 - cos of the normal
             angle) is not tried (default 1e-7: only the same plane).
-        levels: image scales, coarse to fine (mvs/coarse_to_fine.py). Default (None): 2 when every view's shorter
+        levels: image scales, coarse to fine (mvs/coarse_to_fine.py). Default (None): 3 when every view's shorter
             side is at least 512 px (fountain-P11 at half size), else 1 (one scale, the passes above). With 2 or
             more, the scene scaled by 2^-(levels-1) runs the passes above, and each finer level (twice the
             resolution) starts from the coarser planes and runs ``fine_iterations`` photometric iterations
             (default 1), then ``fine_geometric_iterations`` geometric ones (default 0) against the sources' maps
             of this level (or, without fine photometric iterations, the coarser level's, upsampled); the
-            perturbation keeps halving from where the coarser level left it. On fountain-P11 at 768x512, 2 levels
-            take about half the work for 96 % within 1 % (benchmarks/RESULTS.md, "coarse to fine").
+            perturbation keeps halving from where the coarser level left it. On fountain-P11 at 768x512, 3 levels
+            take 0.38 of the CPU time for 95.6 % within 1 % (96.3 % with 1; 2 levels: 0.49, 95.9 %;
+            benchmarks/RESULTS.md, "coarse to fine").
         seed: random seed (default 0).
         memory_budget: bytes for the per-view arrays (default: the package's).
     """
@@ -134,7 +135,7 @@ class PatchMatchParams:
         """The levels of a run on ``scene``: ``levels``, or the default above."""
         if self.levels is not None:
             return self.levels
-        return 2 if min(min(v.size) for v in scene.views) >= 512 else 1
+        return 3 if min(min(v.size) for v in scene.views) >= 512 else 1
 
     def passes(self, levels: int) -> int:
         """The passes over the views of a run with ``levels`` levels (each reports every view once to its
