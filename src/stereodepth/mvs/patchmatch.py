@@ -20,7 +20,8 @@ the source's depth map from the first pass. Optionally, a last pass gives the pi
 disagree (creases, occluding edges) shiftable windows (Bobick & Intille, "Large occlusion stereo", IJCV 1999):
 a plane's cost is the least over the windows centred on the pixel and shifted by the radius along the rows and
 columns, so a pixel is judged on the side of its window that lies on its own surface. Pixels whose final
-photometric cost exceeds ``max_cost`` become NaN.
+photometric cost exceeds ``max_cost`` become NaN. On large views the passes run coarse to fine (ACMM: the planes
+of the scene at a quarter of the resolution start the finer levels; mvs/coarse_to_fine.py, ``levels``).
 
 Normals are returned in the reference camera frame. Everything is deterministic (counter-based random numbers).
 """
