@@ -15,6 +15,9 @@ A plane moves to the finer grid unchanged: normals are camera-frame (the same at
 
 (x_c, y_c) the coarse pixel nearest to the fine one, so a slanted surface upsamples without steps (ACMM smooths
 with a joint-bilateral upsampling instead; the nearest plane carried along the ray was enough here).
+
+:func:`run_level` runs one level's passes (mvs/patchmatch.py's steps) and :func:`coarser_maps` the coarser
+levels, in memory, for :func:`~stereodepth.mvs.patchmatch.patchmatch_into`.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .maps import DepthNormal
-from .scene import View
+from .scene import Scene, View
 
 
 def _nearest(n_fine: int, n_coarse: int) -> np.ndarray:
@@ -54,3 +57,48 @@ def upsample_planes(coarse: View, fine: View, maps: DepthNormal) -> DepthNormal:
 def level_scale(levels: int, level: int) -> float:
     """The image scale of ``level`` (0 = the coarsest) of ``levels``: 2^-(levels - 1 - level)."""
     return 0.5 ** (levels - 1 - level)
+
+
+def with_sources(views: list[int], todo: list[int], sources: dict) -> list[int]:
+    """The views of ``views`` in ``todo`` or a source (``sources``: view -> its sources) of one in it."""
+    need = set(todo) | {s for i in todo for s in sources[i] if s in sources}
+    return [i for i in views if i in need]
+
+
+def coarser_maps(scene: Scene, params, level: int, views, sources, ranges, todo, progress):
+    """(the scene at half the resolution of ``scene``, view -> its unfiltered final maps of level ``level`` - 1)
+    for ``todo`` and their sources, computed in memory."""
+    from .distributed import run_local
+    from .workspace import FINAL, MemoryStore
+
+    coarse = scene.scaled(0.5)
+    need = with_sources(views, todo, sources)
+    prior = coarser_maps(coarse, params, level - 1, views, sources, ranges, need, progress) if level > 1 else None
+    store = MemoryStore(coarse)
+    run_level(store, params, level - 1, None, views, need, sources, ranges, prior, progress, run_local, True)
+    return coarse, {i: store.load(FINAL, i) for i in need}
+
+
+def run_level(store, params, level: int, top: int | None, views, todo, sources, ranges, prior, progress,
+              run_pass, unfiltered: bool) -> None:
+    """The passes of level ``level`` (``top``: the finest, None for a coarser one) for ``todo`` into ``store``
+    (FINAL; FIRST for the photometric pass before a geometric one). ``prior``: (coarser scene, its maps) or None
+    at level 0."""
+    from functools import partial
+
+    from .patchmatch import geometric_step, photometric_step
+    from .workspace import FINAL, FIRST
+
+    geometric = (params.geometric_iterations if level == 0 else params.fine_geometric_iterations) > 0
+    photometric = level == 0 or params.fine_iterations > 0
+    prefix = "" if level == top else "coarse "
+    if photometric:
+        need = with_sources(views, todo, sources) if geometric else todo
+        first = [i for i in need if not store.done(FIRST if geometric else FINAL, i)]
+        run_pass(store, prefix + "photometric", views, first,
+                 partial(photometric_step, params, sources, ranges, geometric, level=level, prior=prior,
+                         unfiltered=unfiltered), progress)
+    if geometric:
+        run_pass(store, prefix + "geometric", views, todo,
+                 partial(geometric_step, params, sources, ranges, level=level,
+                         prior=None if photometric else prior, unfiltered=unfiltered), progress)

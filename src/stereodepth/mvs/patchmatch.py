@@ -331,6 +331,7 @@ def patchmatch_into(store, params: PatchMatchParams = PatchMatchParams(), views:
     :class:`~stereodepth.mvs.distributed.DaskViews` sends them to Dask workers). With ``params.levels`` > 1 the
     coarser levels run first, here and in memory (their maps are small), for the views still to finish and
     their sources; their passes are reported as "coarse photometric" and "coarse geometric"."""
+    from .coarse_to_fine import coarser_maps, run_level
     from .distributed import run_local
     from .view_selection import select_source_views
     from .workspace import FINAL
@@ -343,52 +344,9 @@ def patchmatch_into(store, params: PatchMatchParams = PatchMatchParams(), views:
               for i in views}
     todo = [i for i in views if not store.done(FINAL, i)]
     top = params.level_count(scene) - 1
-    prior = _coarser(scene, params, top, views, sources, ranges, todo, progress) if top and todo else None
-    _level(store, params, top, top, views, todo, sources, ranges, prior, progress, run_pass or run_local, False)
+    prior = coarser_maps(scene, params, top, views, sources, ranges, todo, progress) if top and todo else None
+    run_level(store, params, top, top, views, todo, sources, ranges, prior, progress, run_pass or run_local, False)
     store.finish()
-
-
-def _with_sources(views: list[int], todo: list[int], sources: dict) -> list[int]:
-    need = set(todo) | {s for i in todo for s in sources[i] if s in sources}
-    return [i for i in views if i in need]
-
-
-def _coarser(scene: Scene, params: PatchMatchParams, level: int, views, sources, ranges, todo, progress):
-    """(the scene at half the resolution of ``scene``, view -> its unfiltered final maps of level ``level`` - 1)
-    for ``todo`` and their sources, computed in memory."""
-    from .distributed import run_local
-    from .workspace import FINAL, MemoryStore
-
-    coarse = scene.scaled(0.5)
-    need = _with_sources(views, todo, sources)
-    prior = _coarser(coarse, params, level - 1, views, sources, ranges, need, progress) if level > 1 else None
-    store = MemoryStore(coarse)
-    _level(store, params, level - 1, None, views, need, sources, ranges, prior, progress, run_local, True)
-    return coarse, {i: store.load(FINAL, i) for i in need}
-
-
-def _level(store, params: PatchMatchParams, level: int, top: int | None, views, todo, sources, ranges, prior,
-           progress, run_pass, unfiltered: bool) -> None:
-    """The passes of level ``level`` (``top``: the finest, None for a coarser one) for ``todo`` into ``store``
-    (FINAL; FIRST for the photometric pass before a geometric one). ``prior``: (coarser scene, its maps) or None
-    at level 0."""
-    from functools import partial
-
-    from .workspace import FINAL, FIRST
-
-    geometric = (params.geometric_iterations if level == 0 else params.fine_geometric_iterations) > 0
-    photometric = level == 0 or params.fine_iterations > 0
-    prefix = "" if level == top else "coarse "
-    if photometric:
-        need = _with_sources(views, todo, sources) if geometric else todo
-        first = [i for i in need if not store.done(FIRST if geometric else FINAL, i)]
-        run_pass(store, prefix + "photometric", views, first,
-                 partial(photometric_step, params, sources, ranges, geometric, level=level, prior=prior,
-                         unfiltered=unfiltered), progress)
-    if geometric:
-        run_pass(store, prefix + "geometric", views, todo,
-                 partial(geometric_step, params, sources, ranges, level=level,
-                         prior=None if photometric else prior, unfiltered=unfiltered), progress)
 
 
 def _upsampled(store, prior, i: int) -> DepthNormal:
