@@ -88,7 +88,7 @@ def run_method(scene, method, args):
                                                        geometric_iterations=args.geometric,
                                                        max_cost=args.max_cost, sigma_color=args.sigma_color,
                                                        min_texture=args.min_texture,
-                                                       shifted_passes=args.shifted_passes))
+                                                       shifted_passes=args.shifted_passes, levels=args.levels))
         depths = {i: r.depth for i, r in res.items()}
         normals = {i: r.normal for i, r in res.items()}
         if args.save:
@@ -124,6 +124,7 @@ def main():
     ap.add_argument("--sigma-color", type=float, default=0.1)
     ap.add_argument("--min-texture", type=float, default=0.015)
     ap.add_argument("--shifted-passes", type=int, default=0, help="shiftable-window passes at the end")
+    ap.add_argument("--levels", type=int, default=None, help="coarse-to-fine levels (default: by the image size)")
     ap.add_argument("--save", default=None, help="PatchMatch depth and cost maps to this .npz (diagnosis)")
     ap.add_argument("--figure", default=None)
     args = ap.parse_args()

@@ -71,7 +71,7 @@ def depth_part(args, dist) -> None:
     model = work / "distorted"
     (model / "images").mkdir(parents=True, exist_ok=True)
     bent = []
-    for v in exact.scaled(args.scale).views:
+    for v in exact.scaled(args.model_scale).views:
         photo, view = distorted(v, dist)
         path = write_image(model / "images" / f"{v.stem}.png", photo)  # lossless: the lens is the only change
         bent.append(swap(view, name=path.name, pixels=None, path=path))
@@ -80,11 +80,12 @@ def depth_part(args, dist) -> None:
     if args.reuse and (work / "out" / "fused.ply").is_file():
         seconds = (float("nan"), float("nan"), "reused")
     else:
-        seconds = run(["mvs", str(model), "-o", str(work / "out"), "--scale", "1"])
+        seconds = run(["mvs", str(model), "-o", str(work / "out"), "--scale", str(args.scale / args.model_scale)])
     lensed = read_colmap(model / "sparse", image_dir=model / "images")
     flat = swap(lensed, views=tuple(swap(v, camera=undistorted_camera(v)[0]) for v in lensed.views))
     by_stem = {v.stem: v for v in flat.views}
-    flat = swap(flat, views=tuple(swap(by_stem[Path(n).stem], name=n) for n in names))
+    flat = swap(flat, views=tuple(swap(by_stem[Path(n).stem], name=n) for n in names)).scaled(
+        args.scale / args.model_scale)
     identity = (1.0, np.eye(3), np.zeros(3))
     med, share, n = depth_agreement(flat, work / "out", obs, names, identity)
     rows.append((f"OPENCV k1 = {args.k1} model, undistorted by mvs", n, med, share, seconds))
@@ -107,6 +108,8 @@ def main():
     ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--scale", type=float, default=0.5)
     ap.add_argument("--k1", type=float, default=-0.12)
+    ap.add_argument("--model-scale", type=float, default=1.0, help="--part depth: the size the distorted model's "
+                    "photos are written at (1: full size, as a user's; mvs then runs at --scale / this)")
     ap.add_argument("--part", choices=("images", "depth"), default="images")
     ap.add_argument("--twin", type=Path, default=None, help="--part depth: a pinhole mvs run at the same scale")
     ap.add_argument("--keep", type=Path, default=None, help="--part depth: keep the model and runs here")

@@ -140,6 +140,9 @@ def red_black_pass(colour, t, depth, normal, cost, photo, changed, evals, d, c, 
             bc = cost[y, x]
             bp = photo[y, x]
             new = False
+            # the same bounds-checked walk over (dy, dx) as shifted_cost's, but this one brings a neighbour's plane
+            # here and that one moves the window: a shared walker would take the step as a function argument,
+            # which Numba does not cache (cost/out_of_view.py)
             for o in range(offsets.shape[0]):
                 yy = y + offsets[o, 0]
                 xx = x + offsets[o, 1]
@@ -197,7 +200,7 @@ def shifted_cost(y, x, z, n0, n1, n2, shifts, d, c, scratch):
     an occluding edge be judged on the side of its window that lies on its own surface."""
     h, w = d.ref.shape
     best = INVALID
-    for o in range(shifts.shape[0]):
+    for o in range(shifts.shape[0]):  # the walk red_black_pass also writes out: see the reason there
         yy = y + shifts[o, 0]
         xx = x + shifts[o, 1]
         if yy < 0 or yy >= h or xx < 0 or xx >= w:
