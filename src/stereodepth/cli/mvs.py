@@ -26,7 +26,8 @@ def mvs_command(
     min_confidence: float = typer.Option(0.3, "--min-confidence", help="--method mvsnet: drop depths whose "
                                          "photometric confidence is below this (0..1)."),
     scale: float = typer.Option(1.0, "--scale", help="Resize images and cameras by this factor first (e.g. 0.5)."),
-    views: int = typer.Option(4, "--views", help="Source views per reference view."),
+    views: Optional[int] = typer.Option(None, "--views", help="Source views per reference view (default: 5 for "
+                                         "patchmatch, 4 for the others)."),
     depth_range: Optional[str] = typer.Option(None, "--depth-range", help="NEAR,FAR z-depth in scene units (default: from sparse points)."),
     min_views: int = typer.Option(3, "--min-views", help="Views that must agree on a fused point."),
     mesh: bool = typer.Option(False, "--mesh", help="Also mesh.ply: Poisson surface of the fused cloud (needs the "
@@ -68,11 +69,12 @@ def mvs_command(
       stereodepth mvs ../shared/data/mvs/strecha_fountain_P11 -o fountain --scale 0.25 --rerun fountain.rrd
     """
     from ..mvs import read_scene
-    from ..mvs.run import check_min_views, methods
+    from ..mvs.run import check_min_views, default_sources, methods
     from ..mvs.scene import check_depth_range
     from ..mvs.workspace import check_output_folder
     from .common import parse_size
 
+    views = default_sources(method) if views is None else views
     if views < 1:
         raise InvalidInputError(f"--views must be >= 1, got {views}")
     if min_views < 1:

@@ -34,7 +34,8 @@ def reconstruct_command(
                                 "(0, 1] (e.g. 0.5)."),
     mesh: bool = typer.Option(False, "--mesh", help="Also OUT/mesh.ply, the Poisson surface of the fused cloud."),
     method: str = typer.Option("patchmatch", "--method", help="patchmatch or planesweep."),
-    views: int = typer.Option(4, "--views", help="Source views per reference view."),
+    views: Optional[int] = typer.Option(None, "--views", help="Source views per reference view (default: 5 for "
+                                         "patchmatch, 4 for the others)."),
     min_views: int = typer.Option(3, "--min-views", help="Views that must agree on a fused point."),
     max_image_size: int = typer.Option(-1, "--max-image-size", help="Longest side SIFT sees (-1: full size)."),
     matcher: str = typer.Option("auto", "--matcher", help="auto, exhaustive, sequential, spatial or vocabtree."),
@@ -70,7 +71,7 @@ def reconstruct_command(
       stereodepth reconstruct photos/ -o model --scale 0.25 --rerun model.rrd
     """
     from ..mvs.mesh import require_pycolmap
-    from ..mvs.run import methods
+    from ..mvs.run import default_sources, methods
     from ..sfm.run import SfMOptions, prepare
     from .common import parse_size
 
@@ -83,6 +84,7 @@ def reconstruct_command(
         raise InvalidInputError(f"unknown --method {method!r}; use patchmatch or planesweep")
     if mesh and method != "patchmatch":
         raise InvalidInputError("--mesh needs normals: use --method patchmatch")
+    views = default_sources(method) if views is None else views
     if views < 1:
         raise InvalidInputError(f"--views must be >= 1, got {views}")
     if not 1 <= min_views <= len(photos.names):

@@ -65,30 +65,32 @@ def with_sources(views: list[int], todo: list[int], sources: dict) -> list[int]:
     return [i for i in views if i in need]
 
 
-def coarser_maps(scene: Scene, params, level: int, views, sources, ranges, todo, progress):
+def coarser_maps(scene: Scene, params, level: int, views, sources, ranges, todo, progress, steps):
     """(the scene at half the resolution of ``scene``, view -> its unfiltered final maps of level ``level`` - 1)
-    for ``todo`` and their sources, computed in memory."""
+    for ``todo`` and their sources, computed in memory. ``steps``: as for :func:`run_level`."""
     from .distributed import run_local
     from .workspace import FINAL, MemoryStore
 
     coarse = scene.scaled(0.5)
     need = with_sources(views, todo, sources)
-    prior = coarser_maps(coarse, params, level - 1, views, sources, ranges, need, progress) if level > 1 else None
+    prior = (coarser_maps(coarse, params, level - 1, views, sources, ranges, need, progress, steps)
+             if level > 1 else None)
     store = MemoryStore(coarse)
-    run_level(store, params, level - 1, None, views, need, sources, ranges, prior, progress, run_local, True)
+    run_level(store, params, level - 1, None, views, need, sources, ranges, prior, progress, run_local, True, steps)
     return coarse, {i: store.load(FINAL, i) for i in need}
 
 
 def run_level(store, params, level: int, top: int | None, views, todo, sources, ranges, prior, progress,
-              run_pass, unfiltered: bool) -> None:
+              run_pass, unfiltered: bool, steps) -> None:
     """The passes of level ``level`` (``top``: the finest, None for a coarser one) for ``todo`` into ``store``
     (FINAL; FIRST for the photometric pass before a geometric one). ``prior``: (coarser scene, its maps) or None
-    at level 0."""
+    at level 0. ``steps``: PatchMatch's (photometric_step, geometric_step) of mvs/patchmatch.py, given by its
+    caller so that this module, which patchmatch.py calls, does not import it back."""
     from functools import partial
 
-    from .patchmatch import geometric_step, photometric_step
     from .workspace import FINAL, FIRST
 
+    photometric_step, geometric_step = steps
     geometric = (params.geometric_iterations if level == 0 else params.fine_geometric_iterations) > 0
     photometric = level == 0 or params.fine_iterations > 0
     prefix = "" if level == top else "coarse "

@@ -26,6 +26,14 @@ def methods() -> tuple[str, ...]:
     return METHODS
 
 
+def default_sources(method: str) -> int:
+    """Source views per reference view when none is given: 5 for PatchMatch, 4 for the other methods. With 4,
+    PatchMatch's choice of the last source is often a near tie decided by which sparse points a scene has
+    (fountain-P11's view 9 scored 85 % or 97 % within 1 % by that choice alone); a fifth source makes the
+    depth maps depend less on it (benchmarks/RESULTS.md, the coordinator's issue 24 measurements)."""
+    return 5 if method == "patchmatch" else 4
+
+
 def check_method(method: str, n_sources: int, **params) -> None:
     if method not in METHODS:
         raise InvalidInputError(f"unknown MVS method {method!r}; choose one of {', '.join(METHODS)}")
@@ -133,12 +141,13 @@ def planesweep_step(n_sources: int, depth_range, opts: dict, store, i: int) -> N
     store.save(FINAL, i, DepthNormal(depth, normals_from_depth(v.K, depth), None, src))
 
 
-def dense_maps(store, method: str, n_sources: int = 4, depth_range=None,
+def dense_maps(store, method: str, n_sources: int | None = None, depth_range=None,
                progress: Callable[[str, int], None] | None = None, memory_budget: int | None = None,
                run_pass=None, **params):
     """Every view's depth and normal maps with ``method`` into ``store`` (views it already holds are skipped).
     ``run_pass`` runs a pass's views (mvs/distributed.py; default: here, in order). Returns the voxel method's
     cloud, else None."""
+    n_sources = default_sources(method) if n_sources is None else n_sources
     from functools import partial
 
     from .distributed import run_local

@@ -47,8 +47,8 @@ class PatchMatchParams:
     """Parameters of multi-view PatchMatch.
 
     Attributes:
-        n_sources: source views per reference view (default 4, as measured in benchmarks/mvs.py), chosen by
-            mvs/view_selection.py.
+        n_sources: source views per reference view (default 5: see :func:`stereodepth.mvs.methods.default_sources`),
+            chosen by mvs/view_selection.py.
         best_k: source costs averaged per pixel (default 2; at most ``n_sources``).
         radius: window radius in pixels; ``step``: window sampling step. Default (None): from the image,
             radius = its shorter side / 80 clipped to 2..5 (5 from 400 px, 3 at 240) and step 1 up to radius 3,
@@ -90,7 +90,7 @@ class PatchMatchParams:
         memory_budget: bytes for the per-view arrays (default: the package's).
     """
 
-    n_sources: int = 4
+    n_sources: int = 5
     best_k: int = 2
     radius: int | None = None
     step: int | None = None
@@ -344,8 +344,10 @@ def patchmatch_into(store, params: PatchMatchParams = PatchMatchParams(), views:
               for i in views}
     todo = [i for i in views if not store.done(FINAL, i)]
     top = params.level_count(scene) - 1
-    prior = coarser_maps(scene, params, top, views, sources, ranges, todo, progress) if top and todo else None
-    run_level(store, params, top, top, views, todo, sources, ranges, prior, progress, run_pass or run_local, False)
+    steps = (photometric_step, geometric_step)
+    prior = coarser_maps(scene, params, top, views, sources, ranges, todo, progress, steps) if top and todo else None
+    run_level(store, params, top, top, views, todo, sources, ranges, prior, progress, run_pass or run_local, False,
+              steps)
     store.finish()
 
 

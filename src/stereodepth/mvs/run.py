@@ -15,7 +15,7 @@ from typing import Callable, Mapping
 
 from ..errors import InvalidInputError
 from .maps import DepthMap, NormalMap
-from .methods import METHODS, check_method, dense_key, dense_maps, methods  # noqa: F401  (the job's API)
+from .methods import METHODS, check_method, default_sources, dense_key, dense_maps, methods  # noqa: F401  (the job's API)
 from .scene import Scene
 from .zbuffer import zbuffer_depth  # noqa: F401
 
@@ -60,7 +60,7 @@ def cache_budget(scene: Scene, method: str, n_sources: int, memory_budget: int |
     return max(memory_budget - need, 0)
 
 
-def compute(scene: Scene, method: str = "patchmatch", n_sources: int = 4, depth_range=None,
+def compute(scene: Scene, method: str = "patchmatch", n_sources: int | None = None, depth_range=None,
             min_views: int = 3, progress: Callable[[str, int], None] | None = None, out=None,
             memory_budget: int | None = None, workers: int | None = None, scheduler: str | None = None,
             client=None, **params) -> MVSResult:
@@ -74,6 +74,7 @@ def compute(scene: Scene, method: str = "patchmatch", n_sources: int = 4, depth_
     from .fusion import fuse
     from .workspace import MemoryStore, Workspace
 
+    n_sources = default_sources(method) if n_sources is None else n_sources
     check_method(method, n_sources, **params)
     check_min_views(scene, method, min_views)
     distributed = workers is not None or scheduler is not None or client is not None
