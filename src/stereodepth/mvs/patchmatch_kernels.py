@@ -182,7 +182,7 @@ def red_black_pass(colour, t, depth, normal, cost, photo, changed, evals, d, c, 
                     n0, n1, n2 = n0 / norm, n1 / norm, n2 / norm
                 cz = plane_cost(y, x, z, n0, n1, n2, d, c, scratch)
                 n_eval += 1
-                if cz < bc:
+                if cz < bc:  # as after propagation above: an inline helper would return and unpack six locals
                     bc, bz, b0, b1, b2, new = cz, z, n0, n1, n2, True
                     if c.geo:
                         bp = photometric_of_last(scratch, n_src, c.best_k)
