@@ -210,3 +210,23 @@ def test_point_colours_follow_the_stated_bit_depth():
     assert (colours == 255).all()
     _, dark = disparity_to_points(disp, calib, image=image)  # read as 16-bit: 4095 / 257 = 15.9
     assert (dark == 16).all()
+
+
+def test_unit_gray_rounds_once_from_float64():
+    # (1 + 2 + 4) / 3 / 255 = 7/765: the float64 value rounded once to float32; the 8-bit mean in float32 then
+    # divided by 255 in float32 rounds twice and lands on another float32 for some pixels of a random image
+    from stereodepth.images import to_gray
+
+    px = np.array([[[1, 2, 4]]], np.uint8).repeat(8, axis=0).repeat(8, axis=1)
+    assert to_gray(px, weights="mean", unit=True)[0, 0] == np.float32(7 / 765)
+    assert to_gray(px, unit=True)[0, 0] == np.float32((0.299 * 1 + 0.587 * 2 + 0.114 * 4) / 255)
+    rng = np.random.default_rng(5)
+    img = rng.integers(0, 256, (64, 64, 3)).astype(np.uint8)
+    once = to_gray(img, weights="mean", unit=True)
+    assert np.array_equal(once, (img.astype(np.float64) / 255).mean(axis=2).astype(np.float32))
+    assert (once != to_gray(img, weights="mean") / np.float32(255)).any()
+    wide = rng.integers(0, 65536, (8, 8, 4)).astype(np.uint16)  # alpha dropped, full 16-bit scale
+    assert np.array_equal(to_gray(wide, weights="mean", unit=True),
+                          (wide[:, :, :3] / 65535.0).mean(axis=2).astype(np.float32))
+    with pytest.raises(InvalidInputError):
+        to_gray(np.zeros((4, 4), np.int32), unit=True)

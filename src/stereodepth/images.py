@@ -173,23 +173,38 @@ def prepare_pair(left: np.ndarray, right: np.ndarray, *, bit_depth: int | None =
 
 
 def to_gray(image: np.ndarray, *, weights: Literal["bt601", "mean"] = "bt601",
-            value_range: tuple[float, float] | None = None) -> np.ndarray:
-    """Return a float32 gray image on the 8-bit scale: the package's one gray conversion.
+            value_range: tuple[float, float] | None = None, unit: bool = False) -> np.ndarray:
+    """Return a float32 gray image: the package's one gray conversion.
 
     ``weights="bt601"`` (default): ITU-R BT.601 luma Y = 0.299 R + 0.587 G + 0.114 B, what the two-view costs match
-    on. ``weights="mean"``: the plain channel mean (R + G + B) / 3, which the multi-view photo-consistency and PatchMatch
-    Stereo's gradient term use. An image of other than 3 channels takes the mean either way. ``value_range``: as
-    in :func:`to_float` (e.g. ``(0, 1)`` for float images on [0, 1]).
+    on. ``weights="mean"``: the plain channel mean (R + G + B) / 3, which the photo-consistency of multi-view
+    stereo and PatchMatch's NCC and gradient terms use. An image of other than 3 channels takes the mean either way
+    (a 4th, alpha channel is dropped). ``value_range``: as in :func:`to_float` (e.g. ``(0, 1)`` for float images on
+    [0, 1]).
+
+    Scale: the 8-bit working scale [0, 255] in float32 arithmetic (default), or with ``unit=True`` [0, 1],
+    computed in float64 from the source values as ((value - lo) / (hi - lo)) weighted over the channels and rounded
+    to float32 once, so that its last bit does not depend on the order of two roundings.
     """
     if weights not in ("bt601", "mean"):
         raise InvalidInputError(f"gray weights must be 'bt601' or 'mean', got {weights!r}")
-    f = to_float(image, value_range=value_range)
-    if f.ndim == 2:
-        return f
-    if f.shape[2] == 3 and weights == "bt601":
-        return np.ascontiguousarray(
-            f[:, :, 0] * np.float32(0.299) + f[:, :, 1] * np.float32(0.587) + f[:, :, 2] * np.float32(0.114))
-    return np.ascontiguousarray(f.mean(axis=2, dtype=np.float32))
+    if unit:
+        validate_image(image)
+        lo, hi = intensity_scale(np.asarray(image).dtype, value_range=value_range)
+        f = np.asarray(image)
+        f = (f[:, :, :3] if f.ndim == 3 and f.shape[2] == 4 else f).astype(np.float64)
+        if lo != 0.0:
+            f -= lo
+        f /= hi - lo
+    else:
+        f = to_float(image, value_range=value_range)
+    if f.ndim == 3 and f.shape[2] == 3 and weights == "bt601":
+        gray = f[:, :, 0] * f.dtype.type(0.299) + f[:, :, 1] * f.dtype.type(0.587) + f[:, :, 2] * f.dtype.type(0.114)
+    elif f.ndim == 3:
+        gray = f.mean(axis=2, dtype=f.dtype)
+    else:
+        gray = f
+    return np.ascontiguousarray(gray, dtype=np.float32)
 
 
 def as_channels(image: np.ndarray) -> np.ndarray:

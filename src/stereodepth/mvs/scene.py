@@ -252,9 +252,9 @@ def check_depth_range(depth_range) -> tuple[float, float]:
 
 
 def gray_image(image: np.ndarray) -> np.ndarray:
-    """An image as float32 gray in [0, 1]: :func:`stereodepth.images.to_gray`'s channel mean, with float images
-    read on [0, 1] and integer ones on their full scale."""
+    """An image as float32 gray in [0, 1]: :func:`stereodepth.images.to_gray`'s channel mean on the unit scale,
+    with float images read on [0, 1] and integer ones on their full scale."""
     from ..images import to_gray
 
     value_range = (0.0, 1.0) if image.dtype.kind == "f" else None
-    return to_gray(image, weights="mean", value_range=value_range) / np.float32(255)
+    return to_gray(image, weights="mean", value_range=value_range, unit=True)

@@ -244,7 +244,7 @@ def plane_views(left: np.ndarray, right: np.ndarray, radius: int, stride: int, c
                                       dtype=np.int64)
         views = []
         for v in range(2):
-            gray = to_gray(images[v], weights="mean") / np.float32(255)
+            gray = to_gray(images[v], weights="mean", unit=True)
             weights = np.empty((h, w, len(window)), np.float32)
             wsum, mean, std = (np.empty((h, w), np.float32) for _ in range(3))
             bilateral_weights(gray, window, float(radius), NCC_SIGMA_COLOR, weights, wsum, mean, std)
