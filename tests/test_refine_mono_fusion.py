@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from stereodepth.errors import InvalidInputError
-from stereodepth.refine.mono_fusion import fuse_with_prior, guided_smooth, stereo_confidence
+from stereodepth.aggregate.guided_filter import guided_filter_slices
+from stereodepth.refine.mono_fusion import fuse_with_prior, stereo_confidence
 from stereodepth.cost.volume import CostVolume
 
 
@@ -77,13 +78,13 @@ def test_confidence_from_the_volume_ranks_a_sharp_minimum_above_a_flat_one():
     assert flat[5:15, 5:15].max() < 0.05  # no texture, no confidence
 
 
-def test_guided_smooth_preserves_edges_of_the_guide():
+def test_the_blend_weights_guided_filter_preserves_edges_of_the_guide():
     guide = np.zeros((30, 30), np.float32)
     guide[:, 15:] = 255
     src = (guide > 0).astype(np.float32)
-    out = guided_smooth(guide, src, radius=4, eps=1.0)
+    out = guided_filter_slices(src[:, :, None], guide, radius=4, eps=1.0)[:, :, 0]
     assert np.abs(out - src).max() < 0.02  # an edge in the guide stays sharp
-    blurred = guided_smooth(np.zeros_like(guide), src, radius=4, eps=1.0)
+    blurred = guided_filter_slices(src[:, :, None], np.zeros_like(guide), radius=4, eps=1.0)[:, :, 0]
     assert 0.3 < blurred[15, 15] < 0.7  # without guide edges it is a box blur
 
 

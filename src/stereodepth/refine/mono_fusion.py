@@ -23,25 +23,15 @@ import numpy as np
 
 from ..cost.volume import CostVolume
 from ..errors import InvalidInputError
-from ..filters import box_sum
+from ..aggregate.guided_filter import guided_filter_slices
+from ..filters import box_mean
 from ..images import to_gray
 from ..mono.alignment import Alignment, fit_scale_shift, fit_scale_shift_field
 
 
 def _mean(data: np.ndarray, radius: int) -> np.ndarray:
     side = 2 * radius + 1
-    return box_sum(data, (side, side)) / box_sum(np.ones_like(data), (side, side))
-
-
-def guided_smooth(guide: np.ndarray, src: np.ndarray, radius: int = 8, eps: float = 100.0) -> np.ndarray:
-    """He, Sun & Tang's guided filter (ECCV 2010, doi:10.1007/978-3-642-15549-9_1) of a 2-D ``src`` with a gray
-    ``guide``: q = ā I + b̄, a = cov(I, p) / (var(I) + eps), b = p̄ − a Ī over (2r+1)² windows."""
-    I = guide.astype(np.float32)
-    p = src.astype(np.float32)
-    mi, mp = _mean(I, radius), _mean(p, radius)
-    a = (_mean(I * p, radius) - mi * mp) / (_mean(I * I, radius) - mi * mi + eps)
-    b = mp - a * mi
-    return _mean(a, radius) * I + _mean(b, radius)
+    return box_mean(data, (side, side))
 
 
 def stereo_confidence(disparity: np.ndarray, left: np.ndarray, *, volume: CostVolume | None = None,
@@ -108,7 +98,8 @@ def fuse_with_prior(disparity: np.ndarray, prior: np.ndarray, left: np.ndarray, 
     2. The prior is mapped into disparity, ``a·p + b``, by a robust fit on the trusted pixels (``method``), or by a
        spatially varying fit on a ``field_grid`` of nodes (:func:`~stereodepth.mono.alignment.fit_scale_shift_field`).
     3. Holes take the aligned prior. Trusted pixels take ``w·stereo + (1 − w)·prior`` with w the guided-filtered
-       trust mask (radius ``blend_radius``, guided by the image): 1 inside trusted regions, falling towards the
+       trust mask (:func:`~stereodepth.aggregate.guided_filter.guided_filter_slices`, radius ``blend_radius``, guided by
+       the image): 1 inside trusted regions, falling towards the
        holes along the image's edges, so that the seam follows the scene rather than the hole's outline and the
        unreliable stereo pixels that border a rejected region lean on the prior.
 
@@ -149,7 +140,8 @@ def fuse_with_prior(disparity: np.ndarray, prior: np.ndarray, left: np.ndarray, 
         aligned = (scale * p + shift).astype(np.float32)
     stereo = np.where(trusted, disparity, 0).astype(np.float32)
     if blend_radius > 0:
-        w = np.clip(guided_smooth(to_gray(left), trusted.astype(np.float32), blend_radius, eps), 0, 1)
+        w = np.clip(guided_filter_slices(trusted.astype(np.float32)[:, :, None], to_gray(left), radius=blend_radius,
+                                         eps=eps)[:, :, 0], 0, 1)
         fused = np.where(trusted, w * stereo + (1 - w) * aligned, aligned)
     else:
         fused = np.where(trusted, stereo, aligned)
