@@ -46,7 +46,7 @@ def table(title: str, header: list[str], rows: list[list]) -> None:
 def section_ps(data: Path) -> None:
     from stereodepth.active import photometric as ps
     from stereodepth.active.diligent import read_diligent
-    from stereodepth.active.normals import angular_error
+    from stereodepth.geometry.normals import angular_error
 
     s = read_diligent(data / "photometric" / "diligent_ball")
     rows = []

@@ -6,7 +6,7 @@ import pytest
 from stereodepth.active import photometric as ps
 from stereodepth.active.chrome_sphere import calibrate_lights
 from stereodepth.active.lights import check_lights
-from stereodepth.active.normals import angular_error, mean_angular_error, normals_to_rgb
+from stereodepth.geometry.normals import angular_error, mean_angular_error, normals_to_rgb
 from stereodepth.active.render import chrome_sphere_image, lambertian_images, plane_normals, sphere_normals
 from stereodepth.errors import InvalidInputError
 

@@ -12,7 +12,7 @@ from stereodepth.geometry.camera import Camera
 from stereodepth.mvs.colmap_dense import (colmap_stereo_fusion, read_colmap_array, read_colmap_workspace,
                                           write_colmap_array, write_colmap_workspace)
 from stereodepth.mvs.maps import DepthMap, NormalMap, depth_maps_of
-from stereodepth.mvs.normals import normals_from_depth
+from stereodepth.geometry.normals import normals_from_depth
 from stereodepth.mvs.scene import Scene, View
 
 

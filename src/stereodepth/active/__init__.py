@@ -7,7 +7,8 @@ One concept per module:
 - :mod:`.chrome_sphere` light directions from the highlights on a mirror sphere;
 - :mod:`.diligent` reads a DiLiGenT-style folder;
 - :mod:`.render` renders Lambertian scenes with exact normals (for tests and studies);
-- :mod:`.normals` angular error, normal maps as images, gradients of a normal field;
+- :mod:`stereodepth.geometry.normals` (shared with multi-view stereo): angular error, normal maps as images,
+  gradients of a normal field;
 - :mod:`.mesh` a depth map as a PLY triangle mesh;
 - :mod:`.integration` (package) Frankot-Chellappa, masked Poisson and bilateral normal integration;
 - :mod:`.structured_light` (package) Gray / binary codes, phase shifting, random dots, triangulation, simulator;

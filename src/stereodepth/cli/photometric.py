@@ -54,7 +54,7 @@ def photometric_command(
     from ..active.diligent import read_diligent
     from ..active.integration import METHODS
     from ..active.mesh import grid_mesh, write_mesh_ply
-    from ..active.normals import mean_angular_error, normals_to_rgb
+    from ..geometry.normals import mean_angular_error, normals_to_rgb
     from ..depth import depth_to_points
     from ..io.atomic import staged_outputs
     from ..io.images import write_image

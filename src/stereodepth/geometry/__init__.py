@@ -1,4 +1,5 @@
-"""Geometry: camera model, epipolar geometry, calibration, rectification (calibrated, uncalibrated, polar), triangulation.
+"""Geometry: camera model, epipolar geometry, calibration, rectification (calibrated, uncalibrated, polar), triangulation,
+normal maps.
 
 Takes a user from raw images to rectified pairs with a Middlebury-style calib.txt, and from disparities to metric
 3-D points. Convention: a left pixel x₁ and its right match x₂ satisfy x₂ᵀ F x₁ = 0; the right camera sees a left

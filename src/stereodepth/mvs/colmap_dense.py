@@ -161,7 +161,7 @@ def write_colmap_workspace(scene: Scene, depth_maps, normal_maps, folder, kind: 
         pycolmap.stereo_fusion("ws/fused.ply", "ws")
     """
     from ..io.images import write_image
-    from .normals import normals_from_depth
+    from ..geometry.normals import normals_from_depth
 
     if kind not in KINDS:
         raise InvalidInputError(f"map kind must be photometric or geometric, got {kind!r}")

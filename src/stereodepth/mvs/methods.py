@@ -2,7 +2,7 @@
 computing every view's depth and normal maps with one of them into a store (a workspace on disk or memory).
 
 - ``patchmatch``: mvs/patchmatch.py, per view, resumable (each pass's maps are kept in the store);
-- ``planesweep``: mvs/plane_sweep.py, per view, resumable; normals from the depth (mvs/normals.py);
+- ``planesweep``: mvs/plane_sweep.py, per view, resumable; normals from the depth (geometry/normals.py);
 - ``voxels``: voxel colouring or space carving (mvs/voxel_colouring.py) of the whole scene at once, then
   z-buffered maps per view (mvs/zbuffer.py); recomputed on every run (one global model, no per-view state);
 - ``mvsnet``: the learned cost volume (stereodepth.learned.mvsnet, the ``[learned]`` extra) with the checkpoint
@@ -63,7 +63,7 @@ def mvsnet_step(n_sources: int, depth_range, weights: str, opts: dict, store, i:
     from ..learned.mvsnet import load_mvsnet, predict_depth
     from ..model_cache import MODELS, file_key
     from .maps import DepthNormal
-    from .normals import normals_from_depth
+    from ..geometry.normals import normals_from_depth
     from .view_selection import select_source_views
     from .workspace import FINAL
 
@@ -127,7 +127,7 @@ def dense_key(scene: Scene, method: str, n_sources: int, depth_range=None, **par
 
 def planesweep_step(n_sources: int, depth_range, opts: dict, store, i: int) -> None:
     """View ``i``'s plane-sweep depth, and normals from it, into ``store``."""
-    from .normals import normals_from_depth
+    from ..geometry.normals import normals_from_depth
     from .maps import DepthNormal
     from .plane_sweep import plane_sweep_depth
     from .view_selection import select_source_views

@@ -69,7 +69,7 @@ def voxel_maps(scene: Scene, progress=None):
     the camera that sees them. Returns (depths, normals, cloud), the maps as view index -> array."""
     from . import voxel_colouring as vc
     from .fusion import PointCloud
-    from .normals import normals_from_depth
+    from ..geometry.normals import normals_from_depth
 
     bounds = vc.scene_bounds(scene)
     try:

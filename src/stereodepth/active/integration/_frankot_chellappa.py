@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..normals import check_normals, to_gradients
+from ...geometry.normals import check_normals, to_gradients
 
 
 def _gradients(normals, K):

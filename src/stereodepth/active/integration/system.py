@@ -3,7 +3,7 @@
 Unknowns: ``z`` at the masked pixels (depth for orthographic, ``log z`` for perspective). For each pixel and each
 of the four one-sided differences ``D_u^+ z = z(u+1) - z(u)``, ``D_u^- z = z(u) - z(u-1)`` (and in v) whose
 neighbour is in the mask, the normal gives the residual ``a D z + b`` (see
-:func:`stereodepth.active.normals.to_gradients`). Stacked: ``r = A z - c`` with
+:func:`stereodepth.geometry.normals.to_gradients`). Stacked: ``r = A z - c`` with
 ``A = [diag(a_u) D_u^+; diag(a_u) D_u^-; diag(a_v) D_v^+; diag(a_v) D_v^-]``.
 """
 
@@ -16,7 +16,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
 from ...errors import InvalidInputError
-from ..normals import check_normals, to_gradients
+from ...geometry.normals import check_normals, to_gradients
 
 
 @dataclass

@@ -1,4 +1,9 @@
-"""Normal maps: angular error, encoding as an 8-bit picture, and the gradient field a normal map implies."""
+"""Normal maps: from a depth map, their angular error, encoding as an 8-bit picture, and the gradient field a normal
+map implies.
+
+:func:`normals_from_depth`: the cross product of the back-projected neighbours (central differences), in the camera
+frame, oriented towards the camera; NaN where a neighbour is missing. Multi-view stereo gives its depth maps normals
+with it; photometric stereo and normal integration use the rest."""
 
 from __future__ import annotations
 
@@ -69,3 +74,19 @@ def to_gradients(normals, K=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
     v, u = np.mgrid[0:H, 0:W].astype(np.float64)
     ndotr = nx * (u - cx) / fx + ny * (v - cy) / fy + nz
     return fx * ndotr, nx, fy * ndotr, ny
+
+
+def normals_from_depth(K: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """(H, W, 3) float32 unit normals of the surface ``depth`` (z-depth, NaN = none) seen through ``K``."""
+    h, w = depth.shape
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    X = np.stack([u, v, np.ones_like(u)], axis=-1) @ np.linalg.inv(K).T * depth[..., None]
+    dx = np.full_like(X, np.nan)
+    dy = np.full_like(X, np.nan)
+    dx[:, 1:-1] = X[:, 2:] - X[:, :-2]
+    dy[1:-1] = X[2:] - X[:-2]
+    n = np.cross(dx, dy)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    flip = (n * X).sum(axis=-1) > 0
+    n[flip] *= -1
+    return n.astype(np.float32)
