@@ -93,7 +93,8 @@ def _planesweep_options(params: dict) -> dict:
 def dense_key(scene: Scene, method: str, n_sources: int, depth_range=None, **params) -> dict:
     """What a run's maps depend on (the workspace's key.json): scene, method, options and code version. The
     memory budget changes no result and is left out."""
-    from . import homography, normals, scene as scene_module, view_selection
+    from ..geometry import normals
+    from . import homography, scene as scene_module, view_selection
     from .workspace import code_version, scene_key
 
     if method == "patchmatch":

@@ -32,6 +32,7 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from ..io.atomic import why_not_writable
+from ..io.checksum import sha256_file
 from .cache import LazyMaps, LRUCache
 from .maps import DepthMap, DepthNormal, NormalMap
 from .scene import Scene
@@ -64,14 +65,6 @@ def check_output_folder(out) -> Path:
     return out
 
 
-def _file_digest(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def code_version(modules) -> str:
     """A hash of the package version and the source of ``modules`` (module objects): a changed algorithm
     recomputes the maps."""
@@ -88,7 +81,7 @@ def scene_key(scene: Scene, ranges: dict) -> list:
     views = []
     for i, v in enumerate(scene.views):
         image = (hashlib.sha256(np.ascontiguousarray(v.pixels).tobytes()).hexdigest() if v.pixels is not None
-                 else _file_digest(v.path))
+                 else sha256_file(v.path))
         views.append({"name": v.name, "K": v.K.tolist(), "dist": np.asarray(v.camera.dist).tolist(),
                       "size": list(v.size), "R": v.R.tolist(), "t": v.t.tolist(), "image": image,
                       "range": list(ranges[i]) if i in ranges else None})
