@@ -129,3 +129,80 @@ def test_bad_schedule_parameters(kwargs, match):
     left, right, _ = _pair(h=24, w=40)
     with pytest.raises(InvalidInputError, match=match):
         patchmatch_planes(left, right, 16, **kwargs)
+
+
+def _hand_census_cost(ref, oth, lut, radius, stride, y, x, a, b, c):
+    # the census-alone plane cost by hand: per window sample inside the image, the support weight times the Hamming
+    # distance of the census codes interpolated between the two columns around x' = x_q - s d(q), clamped to the image
+    h, w = ref.codes.shape
+    side = (2 * radius) // stride + 1
+    total = 0.0
+    for iy in range(side):
+        for ix in range(side):
+            yy, xx = y - radius + iy * stride, x - radius + ix * stride
+            if not (0 <= yy < h and 0 <= xx < w):
+                continue
+            xm = min(max(xx - ref.sign * (a * xx + b * yy + c), 0.0), w - 1.0)
+            x0 = int(xm)
+            x1, f = min(x0 + 1, w - 1), xm - x0
+            h0 = bin(int(ref.codes[yy, xx] ^ oth.codes[yy, x0])).count("1")
+            h1 = bin(int(ref.codes[yy, xx] ^ oth.codes[yy, x1])).count("1")
+            total += float(lut[ref.support[y, x, iy * side + ix]]) * (h0 + f * (h1 - h0))
+    return total
+
+
+def test_census_tables_give_the_interpolated_hamming_of_the_codes_also_at_the_border():
+    left, right, _ = _pair(h=40, w=64)
+    radius, stride = 4, 2
+    views = _views(left, right, radius, stride)
+    prm = _params(radius, stride)  # census alone, disparities 0 .. 20, slopes within 0.6
+    tabled = kernels.with_hamming(views, prm)
+    lut = weight_table(1e5)  # weights near 1: any wrong distance shows
+    rng = np.random.default_rng(1)
+    h, w = 40, 64
+    pixels = [(0, 0), (0, w - 1), (h - 1, 0), (h - 1, w - 1), (2, 30), (20, 1), (20, 62), (37, 3)]
+    pixels += [(int(rng.integers(h)), int(rng.integers(w))) for _ in range(12)]
+    for v in range(2):
+        ref, oth = tabled[v], tabled[1 - v]
+        lo, n = ref.hamming_lo, ref.hamming.shape[2]
+        assert ref.hamming.shape[:2] == (h, w) and n == kernels.hamming_columns(ref.sign, prm)[1] >= 21
+        y, x = 11, 50
+        cols = np.clip(x + lo + np.arange(n), 0, w - 1)
+        assert [bin(int(ref.codes[y, x] ^ oth.codes[y, c])).count("1") for c in cols] == list(ref.hamming[y, x])
+        # the tables alone: with the codes zeroed a cost that still read them would be 0
+        blind = ref._replace(codes=np.zeros_like(ref.codes))
+        for y, x in pixels:
+            for _ in range(4):
+                a, b = rng.uniform(-0.6, 0.6, 2)
+                c = rng.uniform(0.0, 20.0) - a * x - b * y
+                hand = _hand_census_cost(views[v], views[1 - v], lut, radius, stride, y, x, a, b, c)
+                got = kernels.plane_cost(blind, oth, prm, lut, y, x, a, b, c, np.float32(np.inf))
+                assert got == pytest.approx(hand, rel=1e-5, abs=1e-3), (v, y, x, a, b, c)
+                assert hand > 0
+        # a plane the tables do not cover (disparity 45 at the centre) falls back to the codes
+        hand = _hand_census_cost(views[v], views[1 - v], lut, radius, stride, 20, 30, 0.0, 0.0, 45.0)
+        got = kernels.plane_cost(ref, oth, prm, lut, 20, 30, 0.0, 0.0, 45.0, np.float32(np.inf))
+        assert got == pytest.approx(hand, rel=1e-5, abs=1e-3)
+
+
+def test_census_tables_give_the_codes_path_costs():
+    # the same two Hamming distances a sample; the compiler may order a row's float32 sum differently in the two
+    # loops, so the costs agree to float32 rounding (on ArtL and Teddy the preset's disparities are bit-identical)
+    left, right, _ = _pair(h=48, w=80)
+    lut = weight_table(20.0)
+    rng = np.random.default_rng(2)
+    planes = np.empty((48, 80, 3))
+    planes[:, :, :2] = rng.uniform(-0.6, 0.6, (48, 80, 2))
+    yy, xx = np.mgrid[0:48, 0:80]
+    planes[:, :, 2] = rng.uniform(0, 20, (48, 80)) - planes[:, :, 0] * xx - planes[:, :, 1] * yy
+    for radius, stride in ((14, 2), (4, 2), (3, 1)):
+        views = _views(left, right, radius, stride)
+        prm = _params(radius, stride)
+        tabled = kernels.with_hamming(views, prm)
+        for v in range(2):
+            want, got = np.empty((48, 80), np.float32), np.empty((48, 80), np.float32)
+            kernels.score_planes(planes, want, views[v], views[1 - v], prm, lut)
+            kernels.score_planes(planes, got, tabled[v], tabled[1 - v], prm, lut)
+            assert want.min() > 0
+            np.testing.assert_allclose(got, want, rtol=2e-5)  # float32 rounding of ~225 terms
+    assert kernels.with_hamming(views, _params(3, 1, ad_weight=1.0))[0].hamming.size == 0  # colour terms: no tables

@@ -16,6 +16,12 @@ costs only the match side: in a window row y_q the match x' = (1 - s a) x_q - s 
 the row's samples are contiguous loads of the reference view. Sums are float32, and a plane stops being summed at
 the first row where its partial sum reaches the best cost so far (costs only grow).
 
+With the census alone (the ``slanted`` preset) rho is the Hamming distance of the census codes interpolated between
+the two columns around x'; :func:`with_hamming` tabulates each view's distances to the other view's columns once
+(uint8 (H, W, n), the n column offsets a window of an in-range plane can reach), so a sample reads two adjacent
+bytes instead of three 64-bit codes and two popcounts; a row that leaves the table reads the codes. The distances
+are the same integers, so the costs are the same to float32 rounding.
+
 The match is the one-source case of a plane-induced homography (a rectified pair maps x to x - s d with d affine
 in x and y): :func:`stereodepth.cost.plane_window.rectified_homography`, shared with multi-view PatchMatch. With
 ``KernelParams.ncc`` the cost of a plane is multi-view PatchMatch's cost itself for that one source: 1 - the
@@ -65,7 +71,8 @@ class ViewArrays(NamedTuple):
     support distances (S window samples), its sign s (+1 left, -1 right) and index (0 left, 1 right). For the NCC
     cost (empty otherwise): float32 (H, W) ``gray`` in [0, 1], the window offsets ``window`` (S, 2) as (dy, dx),
     float32 (H, W, S) bilateral ``weights`` and their (H, W) sum ``wsum``, weighted ``mean`` and ``std``
-    (:func:`stereodepth.cost.plane_window.bilateral_weights`)."""
+    (:func:`stereodepth.cost.plane_window.bilateral_weights`). Optionally the census Hamming distances to the other
+    view as a uint8 (H, W, T) ``hamming`` table, T columns from offset ``hamming_lo`` (:func:`with_hamming`)."""
 
     image: np.ndarray
     grad: np.ndarray
@@ -79,6 +86,8 @@ class ViewArrays(NamedTuple):
     wsum: np.ndarray = _NONE2
     mean: np.ndarray = _NONE2
     std: np.ndarray = _NONE2
+    hamming: np.ndarray = np.zeros((0, 0, 0), np.uint8)
+    hamming_lo: int = 0
 
 
 @njit(cache=True, inline="always")
@@ -138,6 +147,72 @@ def _census_row(rk, ok, sup, lut, xs, i0, i1, sub, s, side_off, k, off, wmax, w)
     return row
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _table_row(tab, lo, sup, lut, xs, i0, i1, sub, s, side_off, k, off, wmax, w):
+    # _census_row with the two Hamming distances read from the view's table (two adjacent bytes instead of three
+    # codes and two popcounts), for a row whose columns all lie in the table (_in_table)
+    row = np.float32(0.0)
+    for i in range(i0, i1 + 1, sub):
+        xx = xs + i * s
+        x0, x1, f = clamped_column(k, off, xx, wmax, w)
+        t = np.uint64(x0 - xx - lo)  # unsigned: no negative-index wraparound
+        ux = np.uint64(xx)
+        h0 = np.int64(tab[ux, t])
+        h1 = np.int64(tab[ux, t + np.uint64(1)])
+        row += lut[sup[np.uint64(side_off + i)]] * (np.float32(h0) + f * np.float32(h1 - h0))
+    return row
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _in_table(n, lo, xa, xb, k, off):
+    # whether every match of the row from column xa to xb reads table columns 0 .. n - 1: x' - x is affine in x
+    # (floor and float32 rounding move it by less than 1 between the ends), the clamp to the image only moves it
+    # towards 0, which the table holds
+    ta = np.floor(k * np.float32(xa) + off) - xa - lo
+    tb = np.floor(k * np.float32(xb) + off) - xb - lo
+    return min(ta, tb) >= 1 and max(ta, tb) <= n - 3
+
+
+@njit(cache=True, parallel=True)
+def hamming_table(codes, other, lo, n):
+    """uint8 (H, W, n): Hamming(codes[y, x], other[y, clip(x + lo + t, 0, W - 1)]) for t = 0 .. n - 1, the census
+    distances of every pixel to the other view's columns x + lo .. x + lo + n - 1, clamped at the border as the
+    plane cost clamps its match."""
+    h, w = codes.shape
+    out = np.empty((h, w, n), np.uint8)
+    for y in prange(h):
+        for x in range(w):
+            c = codes[y, x]
+            for t in range(n):
+                out[y, x, t] = np.uint8(popcount64(c ^ other[y, min(max(x + lo + t, 0), w - 1)]))
+    return out
+
+
+def hamming_columns(sign: float, prm: KernelParams) -> tuple[int, int]:
+    """(lo, n): the other view's columns x + lo .. x + lo + n - 1 that a plane cost at a window sample x can read,
+    for planes whose disparity lies in [d_lo, d_hi] at the window centre: a sample radius px away in x and y moves
+    it by at most 2 max_slope radius, and the match x - sign d reads the two columns around it (with a margin for
+    float32 rounding, and always the offset 0, where the clamp to the image moves a match)."""
+    m = 2.0 * prm.max_slope * prm.radius
+    ends = (-sign * (prm.d_lo - m), -sign * (prm.d_hi + m))
+    lo = min(int(np.floor(min(ends))) - 2, -2)
+    return lo, max(int(np.floor(max(ends))), 0) + 4 - lo
+
+
+def with_hamming(views: list, prm: KernelParams) -> list:
+    """Both views with their census Hamming tables (:func:`hamming_table`) where the cost is the census alone
+    (``ad_weight`` 0, the ``slanted`` preset): a window sample then costs two byte loads instead of three 64-bit
+    loads and two popcounts. H W n bytes per view (n = d_hi - d_lo + 4 max_slope radius + 4)."""
+    if prm.ncc or prm.ad_weight != 0 or prm.census_weight <= 0:
+        return views
+    out = []
+    for v in range(2):
+        lo, n = hamming_columns(views[v].sign, prm)
+        out.append(views[v]._replace(hamming=hamming_table(views[v].codes, views[1 - v].codes, lo, n),
+                                     hamming_lo=lo))
+    return out
+
+
 @njit(cache=True, fastmath=FAST)
 def ncc_plane_cost(ref, oth, prm, y, x, a, b, c):
     """1 - weighted NCC of the plane (a, b, c) at (x, y) (float32; NCC_INVALID where it cannot be judged)."""
@@ -166,11 +241,16 @@ def plane_cost(ref, oth, prm, lut, y, x, a, b, c, bound):
     tau_c, tau_g = np.float32(prm.tau_colour), np.float32(prm.tau_gradient)
     nch = ref.image.shape[2]
     sup = ref.support[y, x]
+    n_tab, lo = ref.hamming.shape[2], ref.hamming_lo
+    tabled = n_tab > 0
     total = np.float32(0.0)
     for iy in range(iy0, iy1 + 1, sub):
         yy = y - r + iy * s
         k, off = rectified_row(hm, yy)
-        if wc + wg == 0:  # census alone (the slanted preset)
+        if wc + wg == 0 and tabled and _in_table(n_tab, lo, x - r + ix0 * s, x - r + ix1 * s, k, off):
+            total += beta * _table_row(ref.hamming[yy], lo, sup, lut, x - r, ix0, ix1, sub, s, iy * side, k, off,
+                                       wmax, w)
+        elif wc + wg == 0:  # census alone (the slanted preset)
             total += beta * _census_row(ref.codes[yy], oth.codes[yy], sup, lut, x - r, ix0, ix1, sub, s,
                                         iy * side, k, off, wmax, w)
         else:
