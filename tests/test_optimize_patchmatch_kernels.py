@@ -94,17 +94,18 @@ def test_the_same_planes_with_one_thread_or_two():
     import numba
 
     left, right, _ = _pair(h=32, w=48)
-    kwargs = dict(radius=3, stride=1, iterations=2, coarse_iterations=1, refine_decay=0.5)
-    before = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        one = patchmatch_planes(left, right, 20, **kwargs)
-        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
-        two = patchmatch_planes(left, right, 20, **kwargs)
-    finally:
-        numba.set_num_threads(before)
-    assert np.array_equal(one.left, two.left) and np.array_equal(one.right, two.right)
-    assert np.array_equal(one.cost_left, two.cost_left)
+    for cost in (dict(), dict(ad_weight=0.0, census_weight=1.0)):  # the colour terms; the census alone (tables)
+        kwargs = dict(radius=3, stride=1, iterations=2, coarse_iterations=1, refine_decay=0.5, **cost)
+        before = numba.get_num_threads()
+        try:
+            numba.set_num_threads(1)
+            one = patchmatch_planes(left, right, 20, **kwargs)
+            numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+            two = patchmatch_planes(left, right, 20, **kwargs)
+        finally:
+            numba.set_num_threads(before)
+        assert np.array_equal(one.left, two.left) and np.array_equal(one.right, two.right)
+        assert np.array_equal(one.cost_left, two.cost_left)
 
 
 def test_progress_is_reported_after_every_pass():
@@ -206,3 +207,6 @@ def test_census_tables_give_the_codes_path_costs():
             assert want.min() > 0
             np.testing.assert_allclose(got, want, rtol=2e-5)  # float32 rounding of ~225 terms
     assert kernels.with_hamming(views, _params(3, 1, ad_weight=1.0))[0].hamming.size == 0  # colour terms: no tables
+    n = sum(kernels.hamming_columns(v.sign, prm)[1] for v in views)
+    assert kernels.with_hamming(views, prm, 48 * 80 * n - 1)[0].hamming.size == 0  # over the budget: no tables
+    assert kernels.with_hamming(views, prm, 48 * 80 * n)[0].hamming.shape == (48, 80, n // 2)

@@ -199,11 +199,14 @@ def hamming_columns(sign: float, prm: KernelParams) -> tuple[int, int]:
     return lo, max(int(np.floor(max(ends))), 0) + 4 - lo
 
 
-def with_hamming(views: list, prm: KernelParams) -> list:
+def with_hamming(views: list, prm: KernelParams, max_bytes: float = float("inf")) -> list:
     """Both views with their census Hamming tables (:func:`hamming_table`) where the cost is the census alone
-    (``ad_weight`` 0, the ``slanted`` preset): a window sample then costs two byte loads instead of three 64-bit
-    loads and two popcounts. H W n bytes per view (n = d_hi - d_lo + 4 max_slope radius + 4)."""
-    if prm.ncc or prm.ad_weight != 0 or prm.census_weight <= 0:
+    (``ad_weight`` 0, the ``slanted`` preset) and the two tables fit in ``max_bytes``: a window sample then costs
+    two byte loads instead of three 64-bit loads and two popcounts. H W n bytes per view (n about d_hi - d_lo +
+    4 max_slope radius + 6); otherwise the views as they are (the same costs, from the codes)."""
+    h, w = views[0].codes.shape
+    ns = [hamming_columns(v.sign, prm)[1] for v in views]
+    if prm.ncc or prm.ad_weight != 0 or prm.census_weight <= 0 or h * w * sum(ns) > max_bytes:
         return views
     out = []
     for v in range(2):

@@ -60,7 +60,8 @@ of both views. In the pipeline it is the optimizer ``patchmatch`` (:func:`patchm
 Memory: per view the image (float32, C channels), its gradient, census codes (uint64), the support distances (one
 byte per window sample S), a plane (3 float64), a cost (float32) and the skip bookkeeping (5 int32) per pixel: about
 H W (2 (4 C + 8 + S) + 2 * 48) bytes, no volume; with the census alone also a uint8 table of census distances per
-view (one byte per column the window can match, about the disparity range + 4 max_slope radius).
+view (one byte per column the window can match, about the disparity range + 4 max_slope radius), where it fits in
+what the budget leaves.
 
 The paper's parameters (window 35 x 35, gamma = 10, alpha = 0.9, tau_col = 10, tau_grad = 2, 3 iterations) are for
 images of about 450 x 375; the defaults here keep the colour terms and use a smaller, strided window for speed.
@@ -75,7 +76,7 @@ import numpy as np
 
 from ..cost.census import census_transform
 from ..cost.plane_window import bilateral_weights
-from ..cost.volume import check_budget
+from ..cost.volume import DEFAULT_MEMORY_BUDGET, check_budget
 from ..errors import InvalidInputError
 from ..images import to_float, to_gray, validate_disparity_range, validate_pair
 from . import patchmatch_kernels as kernels
@@ -190,10 +191,8 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
     samples = ((2 * radius) // stride + 1) ** 2
     # per view: image, then gradient, census codes and support distances, or gray, weights and their statistics
     per_view = 4 * n_ch + (8 + samples if cost == "support" else 16 + 4 * samples)
-    if cost == "support" and ad_weight == 0 and census_weight > 0:  # kernels.with_hamming's tables
-        per_view += max_disparity - min_disparity + 4 * max_slope * radius + 8
     per_pixel = 2 * per_view + 2 * 48
-    check_budget(h, w, 1, per_pixel, 1.0, memory_budget, "PatchMatch planes and images")
+    need = check_budget(h, w, 1, per_pixel, 1.0, memory_budget, "PatchMatch planes and images")
     views = plane_views(left, right, radius, stride, cost, census_weight if cost == "support" else 0.0,
                         census_window)
     lut = weight_table(gamma)
@@ -201,7 +200,7 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
                                float(alpha), float(tau_colour), float(tau_gradient), float(ad_weight),
                                float(census_weight), int(seed) & 0x7FFFFFFF, 0.1, 1.0,
                                2 if coarse_iterations > 0 else 1, cost == "ncc")
-    views = kernels.with_hamming(views, prm)
+    views = kernels.with_hamming(views, prm, (DEFAULT_MEMORY_BUDGET if memory_budget is None else memory_budget) - need)
     planes = [np.empty((h, w, 3), np.float64) for _ in range(2)]
     costs = [np.empty((h, w), np.float32) for _ in range(2)]
     done, total = 0, 2 * (1 + iterations)
