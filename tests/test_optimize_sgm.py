@@ -128,13 +128,12 @@ def test_memory_budget_is_checked_before_allocating():
 
 @pytest.fixture(params=[1, 2], ids=["one thread", "two threads"])
 def threads(request):
-    """Both drivers: one thread sweeps down then up into one sum; two sweep at once into two sums, then add."""
-    import numba
+    """Both drivers: one thread sweeps down then up, adding; two sweep both halves of the rows at once, then each
+    goes on over the other's half, adding."""
+    from stereodepth.optimize.sgm import sweep_threads
 
-    before = numba.get_num_threads()
-    numba.set_num_threads(min(request.param, numba.config.NUMBA_NUM_THREADS))
-    yield request.param
-    numba.set_num_threads(before)
+    with sweep_threads(request.param):
+        yield request.param
 
 
 def test_hand_values_of_a_two_pixel_row(threads):
@@ -182,5 +181,39 @@ def test_one_thread_kernels_release_the_gil():
     # that held the GIL would stall them for the whole SGM
     from stereodepth.optimize import sgm
 
-    assert sgm._sweeps_in_turn.targetoptions.get("nogil") is True
     assert sgm._sweep.targetoptions.get("nogil") is True
+
+
+@pytest.mark.parametrize("shape", [(17, 23, 21), (2, 9, 70), (3, 5, 8)])
+def test_two_threads_give_the_one_thread_result_bit_for_bit(monkeypatch, shape):
+    # the two sweeps split at the middle row and run at once (an odd height, the smallest splits, padded lanes):
+    # the same sums, winners and right-view winners as down-then-up on one thread, and the threaded driver was used
+    import numba
+
+    from stereodepth.optimize import sgm
+
+    rng = np.random.default_rng(shape[0])
+    cost = rng.integers(0, 63, shape).astype(np.uint8)
+    guide = rng.integers(0, 255, shape[:2]).astype(np.uint8)
+    vol = CostVolume(cost, 1, 63.0)
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)  # as in the video loop: Numba on one thread, the sweeps on two Python threads
+    calls = []
+    real = sgm._in_two_threads
+    monkeypatch.setattr(sgm, "_in_two_threads", lambda a, b: (calls.append(1), real(a, b)))
+    try:
+        with sgm.sweep_threads(1):
+            one = semi_global_matching(vol, guide, paths=8, p1=4, p2=60, p2_mode="edge")
+            one_s = one.volume.data.copy()
+        assert calls == []
+        with sgm.sweep_threads(2):
+            two = semi_global_matching(vol, guide, paths=8, p1=4, p2=60, p2_mode="edge")
+        assert len(calls) == 2  # both halves of both sweeps went through the two threads
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(two.volume.data, one_s)
+    np.testing.assert_array_equal(two.disparity, one.disparity)
+    np.testing.assert_array_equal(two.winners.right_index, one.winners.right_index)
+    np.testing.assert_array_equal(two.winners.cost, one.winners.cost)
+    ref = reference_sgm(cost, 4, 60, 8, guide=guide.astype(np.float32), mode="edge")
+    np.testing.assert_array_equal(two.volume.data.astype(np.int64), ref)  # a dropped half-sweep cannot hide

@@ -11,8 +11,10 @@ In this process the work is a three-stage pipeline: a reader thread decodes (and
 this thread matches the current one, and a writer thread colourises, encodes and saves the previous ones (OpenCV's
 decoder and encoder release the GIL); queues of :data:`QUEUE_DEPTH` frames bound the memory. The matcher's Numba
 kernels run on ``match_threads`` threads (default: the cores left after one for decoding and encoding, at least
-one), the first frame warms the kernels and the scratch buffers (``stereodepth.scratch``) and is left out of the
-fps, and the disparities are those of ``pipeline.run`` on each frame, bit for bit.
+one), except SGM's two sweeps, which run on two plain threads of their own whenever there are two cores
+(``optimize.sgm.sweep_threads``): they take the second core when the reader and writer leave it idle, without
+Numba's OpenMP workers, which keep spinning after each parallel kernel. The first frame warms the kernels and the
+scratch buffers (``stereodepth.scratch``) and is left out of the fps, and the disparities are those of ``pipeline.run`` on each frame, bit for bit.
 
 The disparity video and the frames folder are staged under temporary names and renamed together at the end
 (:func:`stereodepth.io.atomic.staged_outputs`): a failed or interrupted run leaves neither a half-written video nor
@@ -261,12 +263,15 @@ def match_video(left: str | os.PathLike, right: str | os.PathLike | None, output
                 if client is None:
                     import numba
 
+                    from ..optimize.sgm import sweep_threads
+
                     threads = numba.get_num_threads()
                     numba.set_num_threads(min(match_threads or default_match_threads(), threads))
-                    for l_img, r_img in reader.items():
-                        sink.put(match_frame(pipe, l_img, r_img, max_disparity, min_disparity))  # rectified
-                        if t_warm is None:
-                            t_warm = time.perf_counter()
+                    with sweep_threads(min(2, os.cpu_count() or 1)):
+                        for l_img, r_img in reader.items():
+                            sink.put(match_frame(pipe, l_img, r_img, max_disparity, min_disparity))  # rectified
+                            if t_warm is None:
+                                t_warm = time.perf_counter()
                 else:
                     remote_pipe, remote_maps = client.scatter(pipe, broadcast=True), maps
                     if maps is not None:

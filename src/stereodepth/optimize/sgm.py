@@ -24,18 +24,24 @@ Half the paths are swept in one pass over the rows, top to bottom: those that co
 left neighbour; the other half (from below and from the right) in a second pass, bottom to top. So the volume is
 read twice, as in OpenCV's full-DP mode. A row is done one path at a time over all its pixels, with the pixel's
 disparities padded to a multiple of 8 lanes (see _sweep). On one thread the second pass adds into the first one's
-sums and takes each finished row's winners while it is in cache; on two, the passes run at once into two sums that
-a last pass over the rows adds (the same integers either way).
+sums and takes each finished row's winners while it is in cache. On two threads (:func:`sweep_threads`; by default
+when Numba runs on more than one) the passes run at once, each starting at its own end of the image and writing its
+sums until the middle row, then going on over the other half, adding into the rows the other pass has done and
+taking their winners: one sum volume, no extra pass, and the same integers either way (the kernels release the GIL,
+so plain Python threads run them side by side).
 """
 
 from __future__ import annotations
 
+import threading
 from collections import namedtuple
+from contextlib import contextmanager
+from contextvars import ContextVar
 from typing import Literal
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ..cost.volume import CostVolume, check_budget
 from ..errors import InvalidInputError
@@ -138,27 +144,28 @@ def _penalty(guide, y, x, py, px, pen):
 
 
 @njit(cache=True, nogil=True)
-def _sweep(cost, guide, dirs, pen, acc, sign, add, d_min, best_idx, best_cost, right_idx):
-    # sign = +1: rows top to bottom, the paths come from p - (dy, dx) and from the left neighbour; sign = -1: rows
-    # bottom to top, from p + (dy, dx) and from the right neighbour. A row is done one path at a time over all its
-    # pixels (the buffers one path touches stay in L2; all paths at each pixel in turn thrash it). The vertical paths'
-    # previous pixels lie on rows already done, kept in a ring of 3 rows indexed by the step count.
-    # Each pixel's costs and path sums have n_pad >= n_disp lanes (a multiple of _LANES, so that LLVM's vector
-    # loops leave no scalar tail): the extra cost lanes hold _SENTINEL, so their path costs stay >= _SENTINEL, above
-    # every real one, and change neither a real lane nor a minimum. add = False: acc[y, x] = the sweep's sum; True:
-    # acc[y, x] += it (the row's sums start from acc's), and each finished row's winners are taken in cache.
+def _sweep(cost, guide, dirs, pen, acc, sign, i0, i1, add_from, lbuf, mbuf, d_min, best_idx, best_cost, right_idx):
+    # Steps i0 <= i < i1 of one sweep. sign = +1: rows top to bottom (row y = i), the paths come from p - (dy, dx)
+    # and from the left neighbour; sign = -1: rows bottom to top (y = h - 1 - i), from p + (dy, dx) and from the
+    # right neighbour. A row is done one path at a time over all its pixels (the buffers one path touches stay in
+    # L2; all paths at each pixel in turn thrash it). The vertical paths' previous pixels lie on rows already done,
+    # kept in lbuf/mbuf, a ring of 3 rows indexed by the step count, which carries the sweep from one call to the
+    # next. Each pixel's costs and path sums have n_pad >= n_disp lanes (a multiple of _LANES, so that LLVM's
+    # vector loops leave no scalar tail): the extra cost lanes hold _SENTINEL, so their path costs stay >= _SENTINEL,
+    # above every real one, and change neither a real lane nor a minimum. Steps before add_from write
+    # acc[y] = the sweep's sum; from add_from on, the other sweep has done the row: acc[y] += the sum (the row's sums
+    # start from acc's) and the finished row's winners are taken while it is in cache.
     h, w, n_disp = cost.shape
     n_pad = (n_disp + _LANES - 1) // _LANES * _LANES
     n_dirs = dirs.shape[0]
     pad = 2
     sentinel = np.int16(_SENTINEL)
-    lbuf = np.full((n_dirs, 3, w + 2 * pad, n_pad + 2), sentinel, np.int16)
-    mbuf = np.zeros((n_dirs, 3, w + 2 * pad), np.int16)
     hbuf = np.full((2, n_pad + 2), sentinel, np.int16)
     cb = np.full((w, n_pad), sentinel, np.int16)
     srow = np.empty((w, n_pad), np.uint16)
-    for i in range(h):
+    for i in range(i0, i1):
         y = i if sign > 0 else h - 1 - i
+        add = i >= add_from
         cur = i % 3
         for x in range(w):
             _copy(cost[y, x], cb[x], n_disp)
@@ -195,29 +202,67 @@ def _sweep(cost, guide, dirs, pen, acc, sign, add, d_min, best_idx, best_cost, r
             row_winners(acc[y], d_min, best_idx[y], best_cost[y], best_cost[y], right_idx[y], with_second=False)
 
 
-@njit(parallel=True, cache=True)
-def _both_sweeps(cost, guide, dirs, pen, acc_f, acc_b, d_min, best_idx, best_cost, right_idx):
-    # the two sweeps in two threads, each into its own sum; then S = their sum and its winners, row by row
-    for k in prange(2):
-        if k == 0:
-            _sweep(cost, guide, dirs, pen, acc_f, 1, False, d_min, best_idx, best_cost, right_idx)
-        else:
-            _sweep(cost, guide, dirs, pen, acc_b, -1, False, d_min, best_idx, best_cost, right_idx)
-    for y in prange(cost.shape[0]):
-        a = acc_f[y]
-        o = acc_b[y]
-        for x in range(a.shape[0]):
-            for d in range(a.shape[1]):
-                a[x, d] = np.uint16(a[x, d] + o[x, d])
-        row_winners(a, d_min, best_idx[y], best_cost[y], best_cost[y], right_idx[y], with_second=False)
+def _ring(w: int, n_dirs: int, n_disp: int):
+    """A sweep's ring of the vertical paths' last 3 rows: path costs (lanes -1 and n_pad stay the sentinel) and
+    their minima, with 2 columns of margin on each side."""
+    n_pad = (n_disp + _LANES - 1) // _LANES * _LANES
+    return (np.full((n_dirs, 3, w + 4, n_pad + 2), _SENTINEL, np.int16), np.zeros((n_dirs, 3, w + 4), np.int16))
 
 
-@njit(cache=True, nogil=True)
-def _sweeps_in_turn(cost, guide, dirs, pen, acc, d_min, best_idx, best_cost, right_idx):
-    # one thread: the second sweep adds into the first one's sum and takes each finished row's winners. Without the
-    # GIL, as a parallel kernel runs: the video loop's reader and writer threads go on meanwhile
-    _sweep(cost, guide, dirs, pen, acc, 1, False, d_min, best_idx, best_cost, right_idx)
-    _sweep(cost, guide, dirs, pen, acc, -1, True, d_min, best_idx, best_cost, right_idx)
+def _in_two_threads(first, second) -> None:
+    # first() on a helper thread while second() runs here; both kernels release the GIL
+    error = []
+
+    def run():
+        try:
+            first()
+        except BaseException as exc:  # noqa: BLE001 - re-raised below, in the caller's thread
+            error.append(exc)
+
+    helper = threading.Thread(target=run, daemon=True)
+    helper.start()
+    try:
+        second()
+    finally:
+        helper.join()
+    if error:
+        raise error[0]
+
+
+#: Threads of SGM's two sweeps in this context (None: two when Numba runs on more than one thread, else one).
+_SWEEP_THREADS: ContextVar[int | None] = ContextVar("sgm_sweep_threads", default=None)
+
+
+@contextmanager
+def sweep_threads(n: int | None):
+    """Run SGM's two sweeps on ``n`` threads (1 or 2; None = the default rule) in this context, whatever Numba's
+    thread count: the video loop keeps Numba on one thread and gives SGM the second core."""
+    token = _SWEEP_THREADS.set(n)
+    try:
+        yield
+    finally:
+        _SWEEP_THREADS.reset(token)
+
+
+def _sweeps(cost, guide, dirs, pen, acc, d_min, win, threads: int) -> None:
+    """Both sweeps into acc (S) and S's winners into win. One thread: down, then up, adding. Two: rows y < m are
+    first swept down and rows y >= m up at the same time, each writing its sums; then, at the same time again, the
+    downward sweep goes on over rows >= m and the upward one over rows < m, each adding into the rows the other one
+    has done and taking their winners. Every S(p, d) is the same sum of the same 8 path costs (exact in uint16)."""
+    h, w, n_disp = cost.shape
+    down, up = _ring(w, dirs.shape[0], n_disp), _ring(w, dirs.shape[0], n_disp)
+    out = (d_min, win.index, win.cost, win.right_index)
+
+    def part(sign, ring, i0, i1, add_from):
+        return lambda: _sweep(cost, guide, dirs, pen, acc, sign, i0, i1, add_from, *ring, *out)
+
+    if threads < 2 or h < 2:
+        part(1, down, 0, h, h)()
+        part(-1, up, 0, h, 0)()
+        return
+    m = h // 2
+    _in_two_threads(part(1, down, 0, m, m), part(-1, up, 0, h - m, h - m))
+    _in_two_threads(part(1, down, m, h, m), part(-1, up, h - m, h, h - m))
 
 
 def _integer_costs(volume: CostVolume, paths: int, p1: float, p2: float):
@@ -286,14 +331,12 @@ def _aggregate(volume, left, paths, p1, p2, p2_mode, edge_threshold, edge_diviso
     dirs = np.array(_VERTICAL[paths], np.int64)
     pen = Penalties(np.int16(ip1), np.int16(ip2), _P2_MODES[p2_mode], float(edge_threshold), float(edge_divisor))
     win = Winners(np.empty((h, w), np.int32), np.empty((h, w), np.float32), None, np.empty((h, w), np.int32))
-    acc_f = scratch("sgm_path_sum", (h, w, n_disp), np.uint16)
-    if numba.get_num_threads() > 1:
-        acc_b = scratch("sgm_backward_paths", (h, w, n_disp), np.uint16)
-        _both_sweeps(cost, guide, dirs, pen, acc_f, acc_b, volume.d_min, win.index, win.cost, win.right_index)
-        del acc_b
-    else:
-        _sweeps_in_turn(cost, guide, dirs, pen, acc_f, volume.d_min, win.index, win.cost, win.right_index)
-    smoothed = CostVolume(acc_f, volume.d_min, float(paths * (volume.invalid_cost * scale + ip2)))
+    acc = scratch("sgm_path_sum", (h, w, n_disp), np.uint16)
+    threads = _SWEEP_THREADS.get()
+    if threads is None:
+        threads = min(2, numba.get_num_threads())
+    _sweeps(cost, guide, dirs, pen, acc, volume.d_min, win, threads)
+    smoothed = CostVolume(acc, volume.d_min, float(paths * (volume.invalid_cost * scale + ip2)))
     return smoothed, win
 
 
