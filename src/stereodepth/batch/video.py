@@ -13,8 +13,9 @@ decoder and encoder release the GIL); queues of :data:`QUEUE_DEPTH` frames bound
 kernels run on ``match_threads`` threads (default: the cores left after one for decoding and encoding, at least
 one), except SGM's two sweeps, which run on two plain threads of their own whenever there are two cores
 (``optimize.sgm.sweep_threads``): they take the second core when the reader and writer leave it idle, without
-Numba's OpenMP workers, which keep spinning after each parallel kernel. The first frame warms the kernels and the
-scratch buffers (``stereodepth.scratch``) and is left out of the fps, and the disparities are those of ``pipeline.run`` on each frame, bit for bit.
+Numba's OpenMP workers, which spin-wait a while after each parallel kernel (GNU libgomp). The first frame warms the
+kernels and the scratch buffers (``stereodepth.scratch``) and is left out of the fps, and the disparities are those
+of ``pipeline.run`` on each frame, bit for bit.
 
 The disparity video and the frames folder are staged under temporary names and renamed together at the end
 (:func:`stereodepth.io.atomic.staged_outputs`): a failed or interrupted run leaves neither a half-written video nor
