@@ -184,23 +184,28 @@ def test_one_thread_kernels_release_the_gil():
     assert sgm._sweep.targetoptions.get("nogil") is True
 
 
+@pytest.mark.parametrize("numba_threads", [1, 2], ids=["plain threads", "Numba's threads"])
 @pytest.mark.parametrize("shape", [(17, 23, 21), (2, 9, 70), (3, 5, 8)])
-def test_two_threads_give_the_one_thread_result_bit_for_bit(monkeypatch, shape):
+def test_two_threads_give_the_one_thread_result_bit_for_bit(monkeypatch, shape, numba_threads):
     # the two sweeps split at the middle row and run at once (an odd height, the smallest splits, padded lanes):
-    # the same sums, winners and right-view winners as down-then-up on one thread, and the threaded driver was used
+    # the same sums, winners and right-view winners as down-then-up on one thread, and the two-thread driver was
+    # used: plain threads when Numba runs on one (the video loop), Numba's own when it runs on more
     import numba
 
     from stereodepth.optimize import sgm
 
+    if numba.config.NUMBA_NUM_THREADS < numba_threads:
+        pytest.skip(f"Numba has {numba.config.NUMBA_NUM_THREADS} thread(s)")
     rng = np.random.default_rng(shape[0])
     cost = rng.integers(0, 63, shape).astype(np.uint8)
     guide = rng.integers(0, 255, shape[:2]).astype(np.uint8)
     vol = CostVolume(cost, 1, 63.0)
     before = numba.get_num_threads()
-    numba.set_num_threads(1)  # as in the video loop: Numba on one thread, the sweeps on two Python threads
+    numba.set_num_threads(numba_threads)
     calls = []
-    real = sgm._in_two_threads
-    monkeypatch.setattr(sgm, "_in_two_threads", lambda a, b: (calls.append(1), real(a, b)))
+    name = "_in_two_threads" if numba_threads == 1 else "_halves_at_once"
+    real = getattr(sgm, name)
+    monkeypatch.setattr(sgm, name, lambda *a: (calls.append(1), real(*a)))
     try:
         with sgm.sweep_threads(1):
             one = semi_global_matching(vol, guide, paths=8, p1=4, p2=60, p2_mode="edge")

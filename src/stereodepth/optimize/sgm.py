@@ -27,8 +27,8 @@ disparities padded to a multiple of 8 lanes (see _sweep). On one thread the seco
 sums and takes each finished row's winners while it is in cache. On two threads (:func:`sweep_threads`; by default
 when Numba runs on more than one) the passes run at once, each starting at its own end of the image and writing its
 sums until the middle row, then going on over the other half, adding into the rows the other pass has done and
-taking their winners: one sum volume, no extra pass, and the same integers either way (the kernels release the GIL,
-so plain Python threads run them side by side).
+taking their winners: one sum volume, no extra pass, and the same integers either way. The two threads are Numba's
+when it runs on more than one, else two plain Python threads (the kernels release the GIL).
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from typing import Literal
 
 import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ..cost.volume import CostVolume, check_budget
 from ..errors import InvalidInputError
@@ -209,6 +209,22 @@ def _ring(w: int, n_dirs: int, n_disp: int):
     return (np.full((n_dirs, 3, w + 4, n_pad + 2), _SENTINEL, np.int16), np.zeros((n_dirs, 3, w + 4), np.int16))
 
 
+@njit(parallel=True, cache=True)
+def _halves_at_once(cost, guide, dirs, pen, acc, m, phase, down_l, down_m, up_l, up_m, d_min, best_idx, best_cost,
+                    right_idx):
+    # one phase of the two-thread schedule (see _sweeps) on Numba's threads, for callers that run Numba on two or
+    # more: its OpenMP workers are the ones the other parallel kernels of a match keep spinning
+    h = cost.shape[0]
+    for k in prange(2):
+        if k == 0:
+            i0, i1 = (0, m) if phase == 0 else (m, h)
+            _sweep(cost, guide, dirs, pen, acc, 1, i0, i1, m, down_l, down_m, d_min, best_idx, best_cost, right_idx)
+        else:
+            i0, i1 = (0, h - m) if phase == 0 else (h - m, h)
+            _sweep(cost, guide, dirs, pen, acc, -1, i0, i1, h - m, up_l, up_m, d_min, best_idx, best_cost,
+                   right_idx)
+
+
 def _in_two_threads(first, second) -> None:
     # first() on a helper thread while second() runs here; both kernels release the GIL
     error = []
@@ -248,7 +264,9 @@ def _sweeps(cost, guide, dirs, pen, acc, d_min, win, threads: int) -> None:
     """Both sweeps into acc (S) and S's winners into win. One thread: down, then up, adding. Two: rows y < m are
     first swept down and rows y >= m up at the same time, each writing its sums; then, at the same time again, the
     downward sweep goes on over rows >= m and the upward one over rows < m, each adding into the rows the other one
-    has done and taking their winners. Every S(p, d) is the same sum of the same 8 path costs (exact in uint16)."""
+    has done and taking their winners. Every S(p, d) is the same sum of the same 8 path costs (exact in uint16).
+    The two threads are Numba's when it runs on two or more (a match's other kernels keep those busy-waiting), else
+    two plain threads (the video loop keeps Numba on one)."""
     h, w, n_disp = cost.shape
     down, up = _ring(w, dirs.shape[0], n_disp), _ring(w, dirs.shape[0], n_disp)
     out = (d_min, win.index, win.cost, win.right_index)
@@ -261,6 +279,10 @@ def _sweeps(cost, guide, dirs, pen, acc, d_min, win, threads: int) -> None:
         part(-1, up, 0, h, 0)()
         return
     m = h // 2
+    if numba.get_num_threads() >= 2:
+        for phase in (0, 1):
+            _halves_at_once(cost, guide, dirs, pen, acc, m, phase, *down, *up, *out)
+        return
     _in_two_threads(part(1, down, 0, m, m), part(-1, up, 0, h - m, h - m))
     _in_two_threads(part(1, down, m, h, m), part(-1, up, h - m, h, h - m))
 
