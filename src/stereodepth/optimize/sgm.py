@@ -59,6 +59,7 @@ _VERTICAL = {
 }
 _LANES = 8  # path lanes are padded to a multiple of this: LLVM's vector loops then leave no scalar tail
 _SENTINEL = 16383  # "no such disparity" in the path buffers; + P1 still fits int16
+_MARGIN = 2  # columns on each side of a ring row: the paths' previous pixels x - dx, |dx| <= 2
 _MAX_PATH_COST = 8191  # C_max + P2 after scaling: keeps int16 path costs and the uint16 sum of up to 8 paths exact
 
 
@@ -158,7 +159,7 @@ def _sweep(cost, guide, dirs, pen, acc, sign, i0, i1, add_from, lbuf, mbuf, d_mi
     h, w, n_disp = cost.shape
     n_pad = (n_disp + _LANES - 1) // _LANES * _LANES
     n_dirs = dirs.shape[0]
-    pad = 2
+    pad = _MARGIN
     sentinel = np.int16(_SENTINEL)
     hbuf = np.full((2, n_pad + 2), sentinel, np.int16)
     cb = np.full((w, n_pad), sentinel, np.int16)
@@ -204,9 +205,10 @@ def _sweep(cost, guide, dirs, pen, acc, sign, i0, i1, add_from, lbuf, mbuf, d_mi
 
 def _ring(w: int, n_dirs: int, n_disp: int):
     """A sweep's ring of the vertical paths' last 3 rows: path costs (lanes -1 and n_pad stay the sentinel) and
-    their minima, with 2 columns of margin on each side."""
+    their minima, with :data:`_MARGIN` columns on each side."""
     n_pad = (n_disp + _LANES - 1) // _LANES * _LANES
-    return (np.full((n_dirs, 3, w + 4, n_pad + 2), _SENTINEL, np.int16), np.zeros((n_dirs, 3, w + 4), np.int16))
+    cols = w + 2 * _MARGIN
+    return np.full((n_dirs, 3, cols, n_pad + 2), _SENTINEL, np.int16), np.zeros((n_dirs, 3, cols), np.int16)
 
 
 @njit(parallel=True, cache=True)
@@ -264,7 +266,7 @@ def _sweeps(cost, guide, dirs, pen, acc, d_min, win, threads: int) -> None:
     """Both sweeps into acc (S) and S's winners into win. One thread: down, then up, adding. Two: rows y < m are
     first swept down and rows y >= m up at the same time, each writing its sums; then, at the same time again, the
     downward sweep goes on over rows >= m and the upward one over rows < m, each adding into the rows the other one
-    has done and taking their winners. Every S(p, d) is the same sum of the same 8 path costs (exact in uint16).
+    has done and taking their winners. Every S(p, d) is the same sum of the same path costs (exact in uint16).
     The two threads are Numba's when it runs on two or more (a match's other kernels keep those busy-waiting), else
     two plain threads (the video loop keeps Numba on one)."""
     h, w, n_disp = cost.shape
