@@ -32,7 +32,8 @@ for _method in (
     # refinement step refine.patchmatch_refinement checks and fills them (the last four params are its)
     Method("patchmatch", "stereodepth.optimize.patchmatch_stereo:patchmatch_optimizer", 0.0, returns_volume=False,
            params=("radius", "stride", "iterations", "gamma", "alpha", "tau_colour", "tau_gradient", "max_slope",
-                   "ad_weight", "census_weight", "census_window", "refine_decay", "coarse_iterations", "seed",
+                   "ad_weight", "census_weight", "census_window", "refine_decay", "coarse_iterations", "levels",
+                   "fine_iterations", "fine_refine", "seed",
                    "left_right_max_diff",
                    "median_radius",
                    "segment_scale", "fallback_preset", "memory_budget"),

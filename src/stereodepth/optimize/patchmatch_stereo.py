@@ -25,6 +25,14 @@ its partial cost reaches the best so far. Work skipped at some cost in accuracy,
 the initialisation's and the first iterations' costs over a quarter of the window samples. The kernels (typed
 parameters, the cost's row loop) are in :mod:`stereodepth.optimize.patchmatch_kernels`.
 
+Coarse to fine (``levels`` > 1; the schedule of Xu & Tao's ACMM, CVPR 2019, which multi-view PatchMatch runs): the
+pair is halved ``levels`` - 1 times (:mod:`stereodepth.optimize.patchmatch_pyramid`); the coarsest level runs the
+whole schedule above from random planes, with the disparity range, ``radius`` and ``stride`` divided by its scale;
+each finer level starts from the planes of the level below carried up (same slopes, d_f = a x_f + b y_f + 2 c -
+(a + b) / 2 at pixel centres on integer coordinates), scores them and runs ``fine_iterations`` iterations whose
+refinement starts at ``fine_refine`` times the paper's first perturbation. ``levels=1`` (default) is the
+single-scale schedule, bit for bit.
+
 Planes steeper than ``max_slope`` (px of disparity per px) are not considered: with |a| near 1 a window maps onto
 a single column of the other view and matches anything (a degenerate plane the paper's random normals produce).
 Random numbers come from a counter-based hash of (seed, pixel, iteration, draw), and no pixel reads a plane that
@@ -78,6 +86,7 @@ from ..cost.volume import check_budget
 from ..errors import InvalidInputError
 from ..images import to_float, to_gray, validate_disparity_range, validate_pair
 from . import patchmatch_kernels as kernels
+from .patchmatch_pyramid import halve_image, level_window, upsample_planes
 
 @dataclass
 class PatchMatchPlanes:
@@ -127,12 +136,13 @@ NCC_SIGMA_COLOR = 0.1
 
 
 def _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
-                  census_weight, refine_decay, coarse_iterations, cost="support"):
+                  census_weight, refine_decay, coarse_iterations, cost="support", levels=1, fine_iterations=1,
+                  fine_refine=0.125):
     if cost not in PLANE_COSTS:
         raise InvalidInputError(f"patchmatch cost must be one of {', '.join(PLANE_COSTS)}, got {cost!r}")
     for name, v in (("radius", radius), ("stride", stride), ("iterations", iterations),
-                    ("coarse_iterations", coarse_iterations)):
-        low = 0 if name in ("iterations", "coarse_iterations") else 1
+                    ("coarse_iterations", coarse_iterations), ("levels", levels), ("fine_iterations", fine_iterations)):
+        low = 0 if name in ("iterations", "coarse_iterations", "fine_iterations") else 1
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
             raise InvalidInputError(f"patchmatch {name} must be an integer >= {low}, got {v!r}")
     for name, v in (("gamma", gamma), ("tau_colour", tau_colour), ("tau_gradient", tau_gradient)):
@@ -144,6 +154,8 @@ def _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_grad
         raise InvalidInputError(f"patchmatch max_slope must be > 0 (px of disparity per px), got {max_slope!r}")
     if not 0 < refine_decay <= 1:
         raise InvalidInputError(f"patchmatch refine_decay must be in (0, 1], got {refine_decay!r}")
+    if not 0 < fine_refine <= 1:
+        raise InvalidInputError(f"patchmatch fine_refine must be in (0, 1], got {fine_refine!r}")
     if not (ad_weight >= 0 and census_weight >= 0 and ad_weight + census_weight > 0):
         raise InvalidInputError(f"patchmatch ad_weight and census_weight must be >= 0 and not both 0, got "
                                 f"{ad_weight!r} and {census_weight!r}")
@@ -154,7 +166,8 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
                       alpha: float = 0.9, tau_colour: float = 10.0, tau_gradient: float = 2.0,
                       max_slope: float = 0.6, ad_weight: float = 1.0, census_weight: float = 0.1,
                       census_window: tuple[int, int] = (9, 7), refine_decay: float = 1.0,
-                      coarse_iterations: int = 0, seed: int = 0, cost: str = "support",
+                      coarse_iterations: int = 0, levels: int = 1, fine_iterations: int = 1,
+                      fine_refine: float = 0.125, seed: int = 0, cost: str = "support",
                       memory_budget: int | None = None,
                       progress: Callable[[int, int], None] | None = None) -> PatchMatchPlanes:
     """Slanted planes of both views of a rectified pair by PatchMatch Stereo (see the module docstring).
@@ -174,16 +187,24 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
         coarse_iterations: the random initialisation and this many first iterations sum the cost over every
             second row and column of the window's sample grid (about a quarter of the samples); the later
             iterations, over all of it. Default 0 (the whole window throughout).
+        levels: pyramid levels (1, default: the single-scale schedule; see the module docstring).
+        fine_iterations: iterations at each level above the coarsest (default 1).
+        fine_refine: those levels' refinement starts at this fraction of the paper's first perturbation (the
+            planes carried up are already close); default 0.125.
         seed: seed of the random initialisation and refinement.
         cost: "support" (default): m(p, f) of the module docstring; "ncc": 1 - bilateral-weighted NCC of the gray
             views, multi-view PatchMatch's cost for one source (gamma, alpha, the tau, ad/census weights unused).
         memory_budget: bytes (default: the package's budget).
-        progress: called as ``progress(done, total)`` after each pass over a view (``total = 2 (1 + iterations)``).
+        progress: called as ``progress(done, total)`` after each pass over a view (``total = 2 (1 + iterations)
+            + 2 (1 + fine_iterations) (levels - 1)``).
     """
     validate_pair(left, right)
     max_disparity, min_disparity = validate_disparity_range(max_disparity, min_disparity, left.shape[1])
     _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
-                  census_weight, refine_decay, coarse_iterations, cost)
+                  census_weight, refine_decay, coarse_iterations, cost, levels, fine_iterations, fine_refine)
+    if min(left.shape[:2]) < 2 ** (levels - 1) * 8:
+        raise InvalidInputError(f"patchmatch levels={levels} halves a {left.shape[1]}x{left.shape[0]} pair below "
+                                f"8 px; use fewer levels")
     h, w = left.shape[:2]
     n_ch = 1 if left.ndim == 2 else min(left.shape[2], 3)
     samples = ((2 * radius) // stride + 1) ** 2
@@ -191,28 +212,77 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
     per_view = 4 * n_ch + (8 + samples if cost == "support" else 16 + 4 * samples)
     per_pixel = 2 * per_view + 2 * 48
     check_budget(h, w, 1, per_pixel, 1.0, memory_budget, "PatchMatch planes and images")
+    opts = dict(gamma=gamma, alpha=alpha, tau_colour=tau_colour, tau_gradient=tau_gradient, max_slope=max_slope,
+                ad_weight=ad_weight, census_weight=census_weight, census_window=census_window,
+                refine_decay=refine_decay, seed=seed, cost=cost)
+    total = 2 * (1 + iterations) + 2 * (1 + fine_iterations) * (levels - 1)
+    counter = _Progress(progress, total)
+    if levels == 1:
+        return _level(left, right, float(min_disparity), float(max_disparity), None, radius, stride, iterations,
+                      coarse_iterations, 1.0, counter, **opts)
+    # coarse to fine: the full schedule at the coarsest level, then each finer level from the planes carried up
+    pyramid = [(left, right)]
+    for _ in range(levels - 1):
+        pyramid.append(tuple(halve_image(to_float(im)) for im in pyramid[-1]))
+    result = None
+    for level in range(levels - 1, -1, -1):
+        f = 2.0 ** level
+        lo, hi = min_disparity / f, max_disparity / f
+        r, st = level_window(radius, stride, level)
+        im_l, im_r = pyramid[level]
+        start = None
+        if result is not None:
+            shape = im_l.shape[:2]
+            start = (upsample_planes(result.left, shape, lo, hi), upsample_planes(result.right, shape, lo, hi))
+        top = level == levels - 1
+        result = _level(im_l, im_r, lo, hi, start, r, st, iterations if top else fine_iterations,
+                        coarse_iterations if top else 0, 1.0 if top else fine_refine, counter, **opts)
+    return result
+
+
+class _Progress:
+    """Counts the passes over a view across the levels for ``progress(done, total)``."""
+
+    def __init__(self, progress, total):
+        self.progress, self.total, self.done = progress, total, 0
+
+    def __call__(self):
+        self.done += 1
+        if self.progress is not None:
+            self.progress(self.done, self.total)
+
+
+def _level(left, right, d_lo, d_hi, start, radius, stride, iterations, coarse_iterations, refine_scale, counter, *,
+           gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight, census_weight, census_window,
+           refine_decay, seed, cost) -> PatchMatchPlanes:
+    # one level's PatchMatch: random planes (start None) or the given (left, right) planes scored, then iterations
+    h, w = left.shape[:2]
     views = plane_views(left, right, radius, stride, cost, census_weight if cost == "support" else 0.0,
                         census_window)
     lut = weight_table(gamma)
-    prm = kernels.KernelParams(float(min_disparity), float(max_disparity), float(max_slope), int(radius), int(stride),
+    prm = kernels.KernelParams(float(d_lo), float(d_hi), float(max_slope), int(radius), int(stride),
                                float(alpha), float(tau_colour), float(tau_gradient), float(ad_weight),
                                float(census_weight), int(seed) & 0x7FFFFFFF, 0.1, 1.0,
                                2 if coarse_iterations > 0 else 1, cost == "ncc")
-    planes = [np.empty((h, w, 3), np.float64) for _ in range(2)]
+    if start is None:
+        planes = [np.empty((h, w, 3), np.float64) for _ in range(2)]
+    else:
+        planes = [np.ascontiguousarray(p, dtype=np.float64) for p in start]
     costs = [np.empty((h, w), np.float32) for _ in range(2)]
-    done, total = 0, 2 * (1 + iterations)
     scored = [prm.subsample] * 2  # the window grid each view's costs were summed over
     changed = [np.zeros((h, w), np.int32) for _ in range(2)]  # the pass that last changed each plane
     tested = [np.full((h, w, 4), -1, np.int32) for _ in range(2)]  # ... that last tried each neighbour's plane
     pass_id = 0
     for v in range(2):
-        kernels.init_planes(planes[v], costs[v], views[v], views[1 - v], prm, lut)
-        done += 1
-        if progress is not None:
-            progress(done, total)
+        if start is None:
+            kernels.init_planes(planes[v], costs[v], views[v], views[1 - v], prm, lut)
+        else:
+            kernels.score_planes(planes[v], costs[v], views[v], views[1 - v], prm, lut)
+        counter()
     for it in range(iterations):
         back = it % 2 == 1  # the paper alternates the scan order
-        step = prm._replace(refine_start=float(refine_decay) ** it, subsample=2 if it < coarse_iterations else 1)
+        step = prm._replace(refine_start=float(refine_scale) * float(refine_decay) ** it,
+                            subsample=2 if it < coarse_iterations else 1)
         for v in range(2):
             if step.subsample != scored[v]:  # from the coarse grid to the whole window: costs summed again
                 kernels.score_planes(planes[v], costs[v], views[v], views[1 - v], step, lut)
@@ -225,9 +295,7 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
             pass_id += 1
             kernels.refine_planes(planes[v], costs[v], planes[1 - v], views[v], views[1 - v], step, lut, it,
                                   changed[v], pass_id)
-            done += 1
-            if progress is not None:
-                progress(done, total)
+            counter()
     return PatchMatchPlanes(planes[0], planes[1], costs[0], costs[1])
 
 
