@@ -3,6 +3,7 @@
 fallback alone) and `default`. Bad-1 and bad-2 over every pixel with ground truth, dense outputs, one process.
 
     python benchmarks/slanted_unseen.py [--data ../shared/data]
+    python benchmarks/slanted_unseen.py --params "levels=3" --only-slanted   # `slanted` beside it with these changed
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ from slanted import slanted_runner  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=Path(os.environ.get("STEREODEPTH_DATA", DEFAULT_DATA)))
+    ap.add_argument("--params", default="", help="add a column: the slanted preset with these optimizer "
+                    "parameters replaced, e.g. 'levels=3'")
+    ap.add_argument("--only-slanted", action="store_true", help="leave out the peers (no fallback, accurate, default)")
     args = ap.parse_args()
     roots = [(args.data / "middlebury2003", middlebury2003), (args.data / "middlebury2001", middlebury2001)]
     if not all(r.is_dir() for r, _ in roots):
@@ -41,6 +45,10 @@ def main() -> None:
         "accurate": lambda s: match(s.left, s.right, s.max_disparity, 0, preset="accurate", dense=True),
         "default": lambda s: match(s.left, s.right, s.max_disparity, 0, preset="default", dense=True),
     }
+    if args.only_slanted:
+        methods = {"slanted": methods["slanted"]}
+    if args.params:
+        methods[f"slanted, {args.params}"] = slanted_runner({**preset, **eval(f"dict({args.params})")})
     warm = np.random.default_rng(0).integers(0, 255, (48, 96), dtype=np.uint8)
     for run in methods.values():  # compile the JIT kernels outside the timed calls
         run(Sample("warm-up", np.roll(warm, 4, axis=1), warm, None, {}, None, 16))

@@ -535,12 +535,16 @@ _PRESETS["mccnn_fast"] = {
 # PatchMatch Stereo (optimize.patchmatch_stereo) works on the pair, not on a volume: the cost stage below is not
 # run, and the refinement chain's steps are off (its own left-right check, plane fill and weighted median run in
 # refine.patchmatch_refinement). Its left-right failures take the accurate preset's checked SGM disparity where that has one, then the
-# segment planes. Settings from benchmarks/slanted.py on the 15 MiddEval3-Q scenes (benchmarks/RESULTS.md).
+# segment planes. Settings from benchmarks/slanted.py on the 15 MiddEval3-Q scenes (benchmarks/RESULTS.md). Coarse
+# to fine (issue 25): the 3 iterations run at quarter size (radius 4, stride 1), then 1 iteration at half and at full
+# size from the planes carried up, refined from 1/4 of the first step: 2x fewer CPU s, 12.95 % (was 12.89) with
+# ndisp - 1, 12.83 % (was 13.19) with ndisp; levels=1 is the single-scale schedule.
 _PRESETS["slanted"] = {
     "images": {"colour": "rgb"},
     "cost": {"method": "census", "window": [9, 7]},
     "aggregation": {"method": "none"},
-    "optimizer": {"method": "patchmatch", "radius": 14, "stride": 2, "iterations": 3, "ad_weight": 0.0,
+    "optimizer": {"method": "patchmatch", "radius": 14, "stride": 2, "iterations": 3, "levels": 3,
+                  "fine_iterations": 1, "fine_refine": 0.25, "ad_weight": 0.0,
                   "census_weight": 1.0, "gamma": 20.0, "left_right_max_diff": 0.15, "segment_scale": 60.0,
                   "median_radius": 8, "fallback_preset": "accurate"},
     "refinement": {"subpixel": "none", "uniqueness_ratio": 0.0, "left_right_check": False, "median_size": 0,
@@ -551,8 +555,8 @@ _DESCRIPTIONS = {"fast": "census + 4-path SGM on the pair downscaled by 2",
                  "accurate": "census + truncated gradient + 8-path SGM + full refinement",
                  "mccnn": "MC-CNN-accurate + cross-based aggregation + SGM + refinement (needs [learned])",
                  "mccnn_fast": "MC-CNN-fast + cross-based aggregation + SGM + refinement (needs [learned])",
-                 "slanted": "PatchMatch Stereo: slanted planes (29x29 window), census, strict LR check; failures from "
-                             "accurate's checked SGM, then segment planes"}
+                 "slanted": "PatchMatch Stereo, coarse to fine: slanted planes (29x29 window), census, strict LR check; "
+                             "failures from accurate's checked SGM, then segment planes"}
 for _name, _config in _PRESETS.items():
     registry.presets.register(Preset(_name, _config, _DESCRIPTIONS[_name]))
 del _name, _config

@@ -1,5 +1,5 @@
-"""The image pyramid of coarse-to-fine PatchMatch Stereo (:func:`stereodepth.optimize.patchmatch_stereo.patchmatch_planes`
-with ``levels`` > 1; the schedule of Xu & Tao's ACMM, "Multi-scale geometric consistency guided multi-view stereo",
+"""The image pyramid of coarse-to-fine PatchMatch Stereo
+(:func:`stereodepth.optimize.patchmatch_stereo.patchmatch_planes` with ``levels`` > 1; the schedule of Xu & Tao's ACMM, "Multi-scale geometric consistency guided multi-view stereo",
 CVPR 2019, on a rectified pair).
 
 A level halves the image by 2 x 2 box averaging (an odd last row or column is repeated first), so coarse pixel

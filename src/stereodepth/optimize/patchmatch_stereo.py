@@ -131,13 +131,15 @@ def weight_table(gamma: float) -> np.ndarray:
 
 #: the costs of :func:`patchmatch_planes`: Bleyer et al.'s adaptive-support rho (+ census), or 1 - weighted NCC
 PLANE_COSTS = ("support", "ncc")
+#: the coarsest pyramid level keeps at least this many pixels on its shorter side (``levels`` is capped)
+MIN_LEVEL_SIDE = 16
 #: the NCC cost's colour scale of the bilateral weights (gray on [0, 1]; multi-view PatchMatch's default)
 NCC_SIGMA_COLOR = 0.1
 
 
 def _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
                   census_weight, refine_decay, coarse_iterations, cost="support", levels=1, fine_iterations=1,
-                  fine_refine=0.125):
+                  fine_refine=0.25):
     if cost not in PLANE_COSTS:
         raise InvalidInputError(f"patchmatch cost must be one of {', '.join(PLANE_COSTS)}, got {cost!r}")
     for name, v in (("radius", radius), ("stride", stride), ("iterations", iterations),
@@ -167,7 +169,7 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
                       max_slope: float = 0.6, ad_weight: float = 1.0, census_weight: float = 0.1,
                       census_window: tuple[int, int] = (9, 7), refine_decay: float = 1.0,
                       coarse_iterations: int = 0, levels: int = 1, fine_iterations: int = 1,
-                      fine_refine: float = 0.125, seed: int = 0, cost: str = "support",
+                      fine_refine: float = 0.25, seed: int = 0, cost: str = "support",
                       memory_budget: int | None = None,
                       progress: Callable[[int, int], None] | None = None) -> PatchMatchPlanes:
     """Slanted planes of both views of a rectified pair by PatchMatch Stereo (see the module docstring).
@@ -187,10 +189,11 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
         coarse_iterations: the random initialisation and this many first iterations sum the cost over every
             second row and column of the window's sample grid (about a quarter of the samples); the later
             iterations, over all of it. Default 0 (the whole window throughout).
-        levels: pyramid levels (1, default: the single-scale schedule; see the module docstring).
+        levels: pyramid levels (1, default: the single-scale schedule; see the module docstring); capped so that
+            the coarsest level keeps :data:`MIN_LEVEL_SIDE` pixels on its shorter side.
         fine_iterations: iterations at each level above the coarsest (default 1).
         fine_refine: those levels' refinement starts at this fraction of the paper's first perturbation (the
-            planes carried up are already close); default 0.125.
+            planes carried up are already close); default 0.25.
         seed: seed of the random initialisation and refinement.
         cost: "support" (default): m(p, f) of the module docstring; "ncc": 1 - bilateral-weighted NCC of the gray
             views, multi-view PatchMatch's cost for one source (gamma, alpha, the tau, ad/census weights unused).
@@ -202,10 +205,9 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
     max_disparity, min_disparity = validate_disparity_range(max_disparity, min_disparity, left.shape[1])
     _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
                   census_weight, refine_decay, coarse_iterations, cost, levels, fine_iterations, fine_refine)
-    if min(left.shape[:2]) < 2 ** (levels - 1) * 8:
-        raise InvalidInputError(f"patchmatch levels={levels} halves a {left.shape[1]}x{left.shape[0]} pair below "
-                                f"8 px; use fewer levels")
     h, w = left.shape[:2]
+    while levels > 1 and min(h, w) < 2 ** (levels - 1) * MIN_LEVEL_SIDE:
+        levels -= 1  # a small pair runs fewer levels
     n_ch = 1 if left.ndim == 2 else min(left.shape[2], 3)
     samples = ((2 * radius) // stride + 1) ** 2
     # per view: image, then gradient, census codes and support distances, or gray, weights and their statistics
