@@ -136,7 +136,8 @@ def _first_last(p, n, radius, stride):
 
 @njit(cache=True, fastmath=True, inline="always")
 def _census_row(rk, ok, sup, lut, xs, i0, i1, sub, s, side_off, k, off, wmax, w):
-    # sum over one window row of w(p, q) * Hamming(census_q, census_x') interpolated between the two columns
+    # sum over one window row of w(p, q) * Hamming(census_q, census_x') interpolated between the two columns (the
+    # codes path; _table_row is its table twin, kept apart for Numba's cache)
     row = np.float32(0.0)
     for i in range(i0, i1 + 1, sub):
         xx = xs + i * s
@@ -150,7 +151,8 @@ def _census_row(rk, ok, sup, lut, xs, i0, i1, sub, s, side_off, k, off, wmax, w)
 @njit(cache=True, fastmath=True, inline="always")
 def _table_row(tab, lo, sup, lut, xs, i0, i1, sub, s, side_off, k, off, wmax, w):
     # _census_row with the two Hamming distances read from the view's table (two adjacent bytes instead of three
-    # codes and two popcounts), for a row whose columns all lie in the table (_in_table)
+    # codes and two popcounts), for a row whose columns all lie in the table (_in_table); the two stay apart because
+    # Numba does not cache a kernel that takes the sample source as a function argument
     row = np.float32(0.0)
     for i in range(i0, i1 + 1, sub):
         xx = xs + i * s
