@@ -31,23 +31,33 @@ MAX_BITS = 64
 @njit(parallel=True, cache=True)
 def _census_codes(padded, win_h, win_w):
     # ``padded`` has win_h // 2 rows and win_w // 2 columns of edge replication on each side; the loop over x is
-    # innermost so that the compare-and-shift vectorises across a row.
+    # innermost so that the compare-and-shift vectorises across a row. The bits are shifted into two uint32 halves
+    # (8 lanes per AVX2 vector where uint64 codes take 4): the first n_bits - 32 into the high one, the last 32 (or
+    # all of them) into the low one, joined once at the end: code = high << n_low | low, the same bits in the same order.
     h = padded.shape[0] - 2 * (win_h // 2)
     w = padded.shape[1] - 2 * (win_w // 2)
     ry, rx = win_h // 2, win_w // 2
-    one = np.uint64(1)
-    codes = np.zeros((h, w), np.uint64)
+    n_bits = win_h * win_w - 1
+    n_low = min(32, n_bits)
+    one = np.uint32(1)
+    codes = np.empty((h, w), np.uint64)
     for y in prange(h):
         centre = padded[y + ry, rx:rx + w]
-        row_codes = codes[y]
+        halves = np.zeros((2, w), np.uint32)  # high, low
+        k = 0
         for dy in range(win_h):
             row = padded[y + dy]
             for dx in range(win_w):
                 if dy == ry and dx == rx:
                     continue
+                half = halves[0] if k < n_bits - n_low else halves[1]
                 for x in range(w):
-                    bit = one if row[x + dx] < centre[x] else np.uint64(0)
-                    row_codes[x] = (row_codes[x] << one) | bit
+                    bit = one if row[x + dx] < centre[x] else np.uint32(0)
+                    half[x] = (half[x] << one) | bit
+                k += 1
+        row_codes = codes[y]
+        for x in range(w):
+            row_codes[x] = (np.uint64(halves[0, x]) << np.uint64(n_low)) | np.uint64(halves[1, x])
     return codes
 
 

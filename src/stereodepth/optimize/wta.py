@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from ..cost.bits import minnum32
 from ..cost.volume import CostVolume, nan_as_invalid
 from .solution import Solution
 
@@ -79,7 +80,7 @@ def row_winners(row, d_min, best_idx, best_cost, second_cost, right_idx, with_se
         for j in range(i_hi - i_lo):
             v = np.float32(lanes[j])
             better = v < best[j]
-            best[j] = v if better else best[j]
+            best[j] = minnum32(v, best[j])  # not ``v if better else best[j]``: a masked store (see cost.bits)
             idx[j] = np.int32(i_lo + j) if better else idx[j]
     for xr in range(w):
         right_idx[xr] = r_idx[w - 1 - xr]

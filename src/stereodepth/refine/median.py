@@ -6,7 +6,10 @@ outliers and smooths noise without inventing values in holes.
 
 The 3 x 3 and 5 x 5 windows run as comparator networks that vectorise along a row: Paeth's 19-exchange
 median of 9, and Batcher's odd-even merge sorter (Knuth, TAOCP 5.3.4) pruned to the two middle values of 25.
-Other sizes sort each window (insertion sort).
+Other sizes sort each window (insertion sort). The 5 x 5 network's comparators are LLVM's minnum/maxnum
+(``cost.bits.fmin32`` and ``fmax32``: one vminps/vmaxps per 8 lanes; its wires never hold a NaN): the plain ``min`` of
+a value loaded from the wire it is stored back to becomes a masked store, which AVX2 CPUs such as AMD's Zen run
+microcoded, 5x slower.
 """
 
 from __future__ import annotations
@@ -14,7 +17,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..cost.bits import fmax32, fmin32
 from ..errors import InvalidInputError
+
+
 
 
 @njit(cache=True, inline="always")
@@ -144,18 +150,15 @@ _MEDIAN25 = _median_network(25)
 
 @njit(cache=True)
 def _take_medians5(disp, y, lower, upper, n_nan, buf, o):
-    # the median of each interior pixel from the network's wires 11 and 12; the border from the slow path
+    # the median of each interior pixel from the network's wires 11 and 12 (branch-free, so that it vectorises);
+    # the border from the slow path
     w = disp.shape[1]
     centre = disp[y]
-    for x in range(w):
-        if np.isnan(centre[x]):
-            o[x] = np.nan
-        elif x < 2 or x >= w - 2:
-            o[x] = _median_slow(disp, y, x, 2, buf)
-        elif n_nan[x] % 2 == 0:
-            o[x] = upper[x]
-        else:
-            o[x] = np.float32(0.5) * (lower[x] + upper[x])
+    for x in range(2, w - 2):
+        mid = upper[x] if n_nan[x] % 2 == 0 else np.float32(0.5) * (lower[x] + upper[x])
+        o[x] = np.float32(np.nan) if np.isnan(centre[x]) else mid
+    for x in (0, 1, w - 2, w - 1):
+        o[x] = np.nan if np.isnan(centre[x]) else _median_slow(disp, y, x, 2, buf)
 
 
 @njit(parallel=True, cache=True)
@@ -189,8 +192,8 @@ def _median5(disp, network, out):
             for x in range(2, w - 2):
                 p = a[x]
                 q = b[x]
-                a[x] = min(p, q)
-                b[x] = max(p, q)
+                a[x] = fmin32(p, q)
+                b[x] = fmax32(p, q)
         _take_medians5(disp, y, wires[11], wires[12], n_nan, np.empty(25, np.float32), out[y])
     buf = np.empty(25, np.float32)
     for y in range(h):
