@@ -13,8 +13,10 @@ frame, colourises it and encodes the MJPG disparity video:
   StereoSGBM with bench.methods' parameters (block 5, P1 = 8 cn 5^2, P2 = 32 cn 5^2, RGB frames), in that mode.
 
 fps = frames / wall seconds of the whole loop (decode to encode, first frame included), CPU s / frame = process
-CPU time (all threads) / frames; steady fps = the fps after the first frame (which loads the Numba kernels),
-as `match_video` reports it (main's own figure includes the first frame, so only the new tree's is compared).
+CPU time (all threads) / frames, steady CPU s / frame = the process CPU time after the first frame (which loads
+the kernels from Numba's cache) / the frames after it, the figure a loaded machine inflates least; steady fps = the
+fps after the first frame, as `match_video` reports it (main's own figure includes the first frame, so only the
+new tree's is compared).
 Matcher-thread CPU s / frame = the CPU time of the thread that runs the loop's matching, per frame after the first
 (``time.thread_time`` around ``batch.video.match_frame``; for OpenCV, around its whole loop body, which does
 everything on that thread): the load-independent part of the frame time, since that thread waits for nothing the
@@ -81,7 +83,7 @@ def _sgbm_video(left: Path, right: Path, out: Path, max_disparity: int, mode: st
                                  P1=8 * 3 * SGBM_BLOCK ** 2, P2=32 * 3 * SGBM_BLOCK ** 2,
                                  mode={"3way": cv2.STEREO_SGBM_MODE_SGBM_3WAY, "hh": cv2.STEREO_SGBM_MODE_HH}[mode])
     writer = cv2.VideoWriter(str(out / "disparity.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 10, SIZE)
-    disps, t_first, spent = [], None, []
+    disps, t_first, spent, cpu_first = [], None, [], None
     while True:
         c0 = time.thread_time()
         grabbed = [c.read() for c in caps]
@@ -94,9 +96,10 @@ def _sgbm_video(left: Path, right: Path, out: Path, max_disparity: int, mode: st
         disps.append(disp)
         spent.append(time.thread_time() - c0)
         if t_first is None:
-            t_first = time.perf_counter()
+            t_first, cpu_first = time.perf_counter(), time.process_time()
     writer.release()
-    return disps, (len(disps) - 1) / (time.perf_counter() - t_first), statistics.median(spent[1:] or spent)
+    steady_cpu = (time.process_time() - cpu_first) / max(1, len(disps) - 1)
+    return disps, (len(disps) - 1) / (time.perf_counter() - t_first), statistics.median(spent[1:] or spent), steady_cpu
 
 
 def worker(kind: str, left: Path, right: Path, max_disparity: int, out: Path) -> None:
@@ -105,7 +108,7 @@ def worker(kind: str, left: Path, right: Path, max_disparity: int, out: Path) ->
     from stereodepth.batch import video
     from stereodepth.io.pfm import read_pfm
 
-    spent = []
+    spent, cpu_first = [], []
     match_frame = video.match_frame
 
     def timed(*a, **k):
@@ -114,23 +117,27 @@ def worker(kind: str, left: Path, right: Path, max_disparity: int, out: Path) ->
             return match_frame(*a, **k)
         finally:
             spent.append(time.thread_time() - c)
+            if len(spent) == 1:
+                cpu_first.append(time.process_time())
 
     video.match_frame = timed  # match_video calls it by its module-level name
     c0, t0 = time.process_time(), time.perf_counter()
     info = {}
     if kind.startswith("SGBM"):
-        disps, steady, matcher = _sgbm_video(left, right, out, max_disparity, kind.split("-")[1].lower())
+        disps, steady, matcher, steady_cpu = _sgbm_video(left, right, out, max_disparity, kind.split("-")[1].lower())
         info = {"fps": steady}
     else:
         info = video.match_video(left, right, out, max_disparity=max_disparity, preset=kind.split()[1], pfm=True)
         matcher = statistics.median(spent[1:] or spent)
+        steady_cpu = (time.process_time() - cpu_first[0]) / max(1, info["frames"] - 1)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     if not kind.startswith("SGBM"):
         disps = [np.nan_to_num(read_pfm(p), nan=np.nan, posinf=np.nan)
                  for p in sorted((out / "frames").glob("*.pfm"))]
     np.save(out / "disp.npy", np.stack(disps).astype(np.float32))
     print(json.dumps({"kind": kind, "frames": len(disps), "wall_s": wall, "cpu_s": cpu,
-                      "steady_fps": info.get("fps"), "matcher_cpu_s": matcher}), flush=True)
+                      "steady_fps": info.get("fps"), "matcher_cpu_s": matcher,
+                      "steady_cpu_s": steady_cpu}), flush=True)
 
 
 def bad2(disp: np.ndarray, gt: np.ndarray) -> float:
@@ -153,13 +160,14 @@ def run_once(kind: str, videos, max_disparity: int, base: str, folder: Path) -> 
 
 
 def table(rows: list[dict], disps: dict, gt: np.ndarray) -> str:
-    lines = ["| run | fps (median) | CPU s / frame | matcher-thread CPU s / frame | fps vs peer "
-             "| steady fps (after frame 1) | steady vs peer | bad-2 % (GT) | same as main % |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| run | fps (median) | CPU s / frame | steady CPU s / frame | matcher-thread CPU s / frame "
+             "| fps vs peer | steady fps (after frame 1) | steady vs peer | bad-2 % (GT) | same as main % |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     fps = {k: statistics.median(r["frames"] / r["wall_s"] for r in rows if r["kind"] == k) for k in KINDS}
     cpu = {k: statistics.median(r["cpu_s"] / r["frames"] for r in rows if r["kind"] == k) for k in KINDS}
     peer = {"fast": "SGBM-3WAY", "default": "SGBM-HH"}
     matcher = {k: statistics.median(r["matcher_cpu_s"] for r in rows if r["kind"] == k) for k in KINDS}
+    steady_cpu = {k: statistics.median(r["steady_cpu_s"] for r in rows if r["kind"] == k) for k in KINDS}
     steady = {k: statistics.median([r["steady_fps"] for r in rows if r["kind"] == k] or [float("nan")])
               for k in KINDS}
     for k in KINDS:
@@ -171,7 +179,8 @@ def table(rows: list[dict], disps: dict, gt: np.ndarray) -> str:
             d, m = disps[k], disps[f"main {preset}"]
             same = f"{100.0 * np.mean((d == m) | (np.isnan(d) & np.isnan(m))):.3f}"
         score = np.mean([bad2(d, g) for d, g in zip(disps[k], gt)])
-        lines.append(f"| {k} | {fps[k]:.2f} | {cpu[k]:.3f} | {matcher[k]:.3f} | {ratio} | {steady[k]:.2f} "
+        lines.append(f"| {k} | {fps[k]:.2f} | {cpu[k]:.3f} | {steady_cpu[k]:.3f} | {matcher[k]:.3f} | {ratio} "
+                     f"| {steady[k]:.2f} "
                      f"| {steady_ratio} | {score:.2f} | {same} |")
     return "\n".join(lines)
 

@@ -21,6 +21,27 @@ def test_code_of_a_3x3_window_by_hand():
     assert code == expected == 0b10101010
 
 
+def _census_by_numpy(img, win_w, win_h):
+    # the definition, one neighbour at a time on Python ints: bit = neighbour < centre, row-major, edges replicated
+    ry, rx = win_h // 2, win_w // 2
+    pad = np.pad(img.astype(np.float64), ((ry, ry), (rx, rx)), mode="edge")
+    h, w = img.shape
+    codes = np.zeros((h, w), object)
+    for dy in range(win_h):
+        for dx in range(win_w):
+            if (dy, dx) != (ry, rx):
+                codes = codes * 2 + (pad[dy:dy + h, dx:dx + w] < img).astype(object)
+    return codes.astype(np.uint64)
+
+
+@pytest.mark.parametrize("window", [(9, 7), (7, 9), (5, 7), (5, 5), (3, 3), (1, 3), (3, 1), (1, 1)])
+def test_codes_match_the_definition_on_both_sides_of_32_bits(window):
+    # 62, 62, 34 bits (split into two 32-bit halves in the kernel), 24, 8, 2, 2 and 0 bits (low half only)
+    rng = np.random.default_rng(sum(window))
+    img = rng.integers(0, 6, (13, 17)).astype(np.float32) * np.float32(0.5)  # many ties: bit = strictly darker
+    np.testing.assert_array_equal(census_transform(img, window), _census_by_numpy(img, *window))
+
+
 def test_hamming_distance_by_hand():
     left = np.zeros((8, 12), np.uint8)
     right = np.zeros((8, 12), np.uint8)

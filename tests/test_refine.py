@@ -132,6 +132,27 @@ def test_median_network_selects_the_middle_values(n_in, n_wires):
         np.testing.assert_array_equal(wires[:, k], ordered[:, k])
 
 
+def test_median5_matches_scipy_inside_and_keeps_numpys_rule_at_nan():
+    # the vectorised 5 x 5 network (min/max intrinsics) against scipy.ndimage on a NaN-free map, away from the
+    # border (scipy reflects there, this filter clips the window), with ties, infinities and a wide value range
+    from scipy import ndimage
+
+    rng = np.random.default_rng(5)
+    d = rng.integers(-3, 4, (40, 57)).astype(np.float32) * np.float32(17.25)
+    d[rng.random(d.shape) < 0.3] *= np.float32(1e3)
+    d[3, 7], d[20, 30] = np.inf, -np.inf
+    out = median_filter(d, size=5)
+    np.testing.assert_array_equal(out[2:-2, 2:-2], ndimage.median_filter(d, size=5)[2:-2, 2:-2])
+    # by hand: a 5 x 5 block 1..25 with NaN at 25 and 24 -> the median of 1..23 is 12; one NaN more (23) -> the
+    # mean of the two middle values of 1..22, 11.5
+    block = np.arange(1, 26, dtype=np.float32).reshape(5, 5)
+    block[4, 4] = block[4, 3] = np.nan
+    assert median_filter(block, size=5)[2, 2] == 12.0
+    block[4, 2] = np.nan
+    assert median_filter(block, size=5)[2, 2] == 11.5
+    assert np.isnan(median_filter(np.full((6, 6), np.nan, np.float32), size=5)).all()
+
+
 def test_median_ignores_nan_and_matches_numpy():
     rng = np.random.default_rng(0)
     d = rng.random((12, 13)).astype(np.float32)

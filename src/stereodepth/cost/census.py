@@ -33,7 +33,7 @@ def _census_codes(padded, win_h, win_w):
     # ``padded`` has win_h // 2 rows and win_w // 2 columns of edge replication on each side; the loop over x is
     # innermost so that the compare-and-shift vectorises across a row. The bits are shifted into two uint32 halves
     # (8 lanes per AVX2 vector where uint64 codes take 4): the first n_bits - 32 into the high one, the last 32 (or
-    # all of them) into the low one, joined once at the end: code = high << n_low | low, the same bits in the same order.
+    # all of them) into the low one, joined once at the end: code = high << n_low | low, the same bits in order.
     h = padded.shape[0] - 2 * (win_h // 2)
     w = padded.shape[1] - 2 * (win_w // 2)
     ry, rx = win_h // 2, win_w // 2
