@@ -16,6 +16,7 @@ when ``T = inf``), and uint32 beyond (SGM then quantises it to its 16-bit range,
 from __future__ import annotations
 
 import numpy as np
+from numba import njit, prange
 
 from ..errors import InvalidInputError
 from ..images import validate_disparity_range, validate_pair
@@ -62,6 +63,17 @@ def census_gradient(left: np.ndarray, right: np.ndarray, max_disparity: int, min
     # g.invalid_cost = min(T, G_max) bounds every gradient cost, also for T = inf
     bound = float(c.invalid_cost) + float(np.rint(np.float32(gradient_weight) * np.float32(g.invalid_cost)))
     dtype = np.uint16 if bound <= np.iinfo(np.uint16).max else np.uint32
-    total = c.data.astype(dtype)
-    total += np.rint(np.float32(gradient_weight) * g.data).astype(dtype)
+    total = np.empty(c.data.shape, dtype)
+    _add_rounded(c.data, np.ascontiguousarray(g.data, np.float32), np.float32(gradient_weight), total)
     return CostVolume(total, c.d_min, bound)
+
+
+@njit(cache=True, parallel=True)
+def _add_rounded(census_cost, gradient_cost, weight, out):
+    # out = census + rint(weight * gradient) in one pass over the volume (NumPy's way took four, with temporaries);
+    # float32 product, round half to even, as np.rint: the same integers
+    h, w, n = census_cost.shape
+    for y in prange(h):
+        for x in range(w):
+            for d in range(n):
+                out[y, x, d] = census_cost[y, x, d] + np.int64(np.rint(weight * gradient_cost[y, x, d]))
