@@ -40,19 +40,72 @@ def _fill_rows(disp, planes, out):
             out[y, x] = best if best < np.inf else np.nan
 
 
+@njit(cache=True, inline="always")
+def _swap(vals, wts, i, j):
+    vals[i], vals[j] = vals[j], vals[i]
+    wts[i], wts[j] = wts[j], wts[i]
+
+
+@njit(cache=True)
+def _select(vals, wts, n, half):
+    # The smallest value v with sum(w_q : d_q <= v) >= half, by a weighted quickselect: a three-way partition
+    # around a pivot p (median of three) gives the weight below p and at p; the answer is p, or lies in the
+    # part below (that weight alone reaches half) or above (after adding both). Expected O(n), no sort.
+    lo, hi, below = 0, n, 0.0
+    while hi - lo > 8:
+        a, b, c = vals[lo], vals[(lo + hi) // 2], vals[hi - 1]
+        p = max(min(a, b), min(max(a, b), c))
+        lt, i, gt = lo, lo, hi
+        w_lt = 0.0
+        w_eq = 0.0
+        while i < gt:
+            v = vals[i]
+            if v < p:
+                w_lt += wts[i]
+                _swap(vals, wts, i, lt)
+                lt += 1
+                i += 1
+            elif v > p:
+                gt -= 1
+                _swap(vals, wts, i, gt)
+            else:
+                w_eq += wts[i]
+                i += 1
+        if below + w_lt >= half:
+            hi = lt
+        elif below + w_lt + w_eq >= half:
+            return p
+        else:
+            below += w_lt + w_eq
+            lo = gt
+    for i in range(lo + 1, hi):  # a few left: insertion sort, then the running sum
+        v, wt = vals[i], wts[i]
+        j = i - 1
+        while j >= lo and vals[j] > v:
+            vals[j + 1], wts[j + 1] = vals[j], wts[j]
+            j -= 1
+        vals[j + 1], wts[j + 1] = v, wt
+    for i in range(lo, hi):
+        below += wts[i]
+        if below >= half:
+            return vals[i]
+    return vals[hi - 1]  # rounding of the sums left the total a hair under half
+
+
 @njit(cache=True, parallel=True)
-def _weighted_median(disp, image, mask, radius, wlut, out):
-    # its own pixel and window scans, like bilateral._filter (why: consistency.py, above right_match)
+def _weighted_median(disp, image, ys, xs, radius, wlut, out):
+    # its own pixel and window scans, like bilateral._filter (why: consistency.py, above right_match); the masked
+    # pixels cluster (occlusions), so the threads share out a flat list of them, not the rows
     h, w = disp.shape
     nch = image.shape[2]
     side = 2 * radius + 1
-    for y in prange(h):
-        vals = np.empty(side * side, np.float64)
+    m = ys.shape[0]
+    block = 256
+    for b in prange((m + block - 1) // block):
+        vals = np.empty(side * side, np.float32)
         wts = np.empty(side * side, np.float64)
-        for x in range(w):
-            out[y, x] = disp[y, x]
-            if not mask[y, x]:
-                continue
+        for k in range(b * block, min(m, (b + 1) * block)):
+            y, x = ys[k], xs[k]
             n = 0
             total = 0.0
             for yy in range(max(0, y - radius), min(h, y + radius + 1)):
@@ -67,15 +120,8 @@ def _weighted_median(disp, image, mask, radius, wlut, out):
                     wts[n] = wlut[min(int(dist), wlut.shape[0] - 1)]
                     total += wts[n]
                     n += 1
-            if n == 0:
-                continue
-            order = np.argsort(vals[:n])
-            acc = 0.0
-            for i in range(n):
-                acc += wts[order[i]]
-                if acc >= 0.5 * total:
-                    out[y, x] = vals[order[i]]
-                    break
+            if n > 0:
+                out[y, x] = _select(vals, wts, n, 0.5 * total)
 
 
 def fill_from_planes(disp: np.ndarray, planes: np.ndarray) -> np.ndarray:
@@ -115,7 +161,9 @@ def weighted_median(disp: np.ndarray, image: np.ndarray, mask: np.ndarray, radiu
     if img.shape[:2] != disp.shape or mask.shape != disp.shape:
         raise InvalidInputError(f"image {img.shape[:2]}, mask {mask.shape} and disparity {disp.shape} differ in size")
     wlut = np.exp(-np.arange(255 * img.shape[2] + 1, dtype=np.float64) / float(gamma))
-    out = np.empty(disp.shape, np.float32)
-    _weighted_median(np.ascontiguousarray(disp, np.float32), np.ascontiguousarray(img), np.ascontiguousarray(mask,
-                     np.bool_), int(radius), wlut, out)
+    values = np.ascontiguousarray(disp, np.float32)
+    out = values.copy()
+    ys, xs = np.nonzero(np.asarray(mask, np.bool_))
+    _weighted_median(values, np.ascontiguousarray(img), ys.astype(np.int64), xs.astype(np.int64), int(radius), wlut,
+                     out)
     return out

@@ -19,6 +19,7 @@ surface in 2-D rather than along the row only (:mod:`stereodepth.refine.plane_fi
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from ..errors import InvalidInputError
 from ..images import to_float
@@ -35,6 +36,49 @@ def segments(image: np.ndarray, scale: float = 100.0, min_size: int = 50) -> np.
     return labels.astype(np.int64)
 
 
+@njit(cache=True)
+def _sums(labels, disparity, keep, planes, threshold, n):
+    # one raster pass over the valid pixels: first (with threshold >= 0) the inliers of the previous planes, then
+    # the count and the sums of x, y, d of the kept pixels of each segment
+    h, w = disparity.shape
+    count = np.zeros(n)
+    sx, sy, sd = np.zeros(n), np.zeros(n), np.zeros(n)
+    for y in range(h):
+        for x in range(w):
+            d = np.float64(disparity[y, x])
+            if not np.isfinite(d):
+                continue
+            lab = labels[y, x]
+            if threshold >= 0:
+                keep[y, x] = abs(planes[lab, 0] * x + planes[lab, 1] * y + planes[lab, 2] - d) <= threshold
+            if keep[y, x]:
+                count[lab] += 1.0
+                sx[lab] += x
+                sy[lab] += y
+                sd[lab] += d
+    return count, sx, sy, sd
+
+
+@njit(cache=True)
+def _centred_sums(labels, disparity, keep, mx, my, md, n):
+    # the second moments about each segment's mean (a well-conditioned 2 x 2 solve), same pixels in the same order
+    h, w = disparity.shape
+    out = np.zeros((5, n))
+    for y in range(h):
+        for x in range(w):
+            d = np.float64(disparity[y, x])
+            if not np.isfinite(d) or not keep[y, x]:
+                continue
+            lab = labels[y, x]
+            cx, cy, cd = x - mx[lab], y - my[lab], d - md[lab]
+            out[0, lab] += cx * cx
+            out[1, lab] += cx * cy
+            out[2, lab] += cy * cy
+            out[3, lab] += cx * cd
+            out[4, lab] += cy * cd
+    return out
+
+
 def fit_segment_planes(labels: np.ndarray, disparity: np.ndarray, *, trim: float = 1.0,
                        iterations: int = 4) -> tuple[np.ndarray, np.ndarray]:
     """Trimmed least-squares planes of the valid disparities of every segment.
@@ -43,29 +87,23 @@ def fit_segment_planes(labels: np.ndarray, disparity: np.ndarray, *, trim: float
     ``inliers`` ((n,) int64: the pixels of the last fit).
     """
     n = int(labels.max()) + 1
-    h, w = disparity.shape
-    yy, xx = np.mgrid[0:h, 0:w]
-    ok = np.isfinite(disparity)
-    lab, x, y, d = labels[ok], xx[ok].astype(np.float64), yy[ok].astype(np.float64), disparity[ok].astype(np.float64)
-    keep = np.ones(d.shape, np.float64)
+    lab = np.ascontiguousarray(labels, np.int64)
+    disp = np.ascontiguousarray(disparity)
+    keep = np.ones(disp.shape, np.bool_)
     planes = np.full((n, 3), np.nan)
     count = np.zeros(n)
     for it in range(iterations):
-        count = np.bincount(lab, keep, n)
+        threshold = -1.0 if it == 0 else trim * 2.0 ** (iterations - 1 - it)
+        count, sx, sy, sd = _sums(lab, disp, keep, planes, threshold, n)
         safe = np.maximum(count, 1.0)
-        mx, my, md = (np.bincount(lab, keep * v, n) / safe for v in (x, y, d))
-        cx, cy, cd = x - mx[lab], y - my[lab], d - md[lab]  # centred, for a well-conditioned 2 x 2 solve
-        sxx, sxy, syy = (np.bincount(lab, keep * u * v, n) for u, v in ((cx, cx), (cx, cy), (cy, cy)))
-        sxd, syd = np.bincount(lab, keep * cx * cd, n), np.bincount(lab, keep * cy * cd, n)
+        mx, my, md = sx / safe, sy / safe, sd / safe
+        sxx, sxy, syy, sxd, syd = _centred_sums(lab, disp, keep, mx, my, md, n)
         ridge = 1e-6 * safe  # a segment along one line gets the slope of least norm, not a singular solve
         det = (sxx + ridge) * (syy + ridge) - sxy * sxy
         a = ((syy + ridge) * sxd - sxy * syd) / det
         b = ((sxx + ridge) * syd - sxy * sxd) / det
         planes = np.stack([a, b, md - a * mx - b * my], axis=1)
         planes[count < 3] = np.nan
-        if it < iterations - 1:
-            residual = np.abs(planes[lab, 0] * x + planes[lab, 1] * y + planes[lab, 2] - d)
-            keep = (residual <= trim * 2.0 ** (iterations - 2 - it)).astype(np.float64)
     return planes, count.astype(np.int64)
 
 
