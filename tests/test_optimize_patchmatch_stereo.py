@@ -157,6 +157,70 @@ def test_weighted_median_follows_the_colour_edge():
     assert np.array_equal(out[~mask], disp[~mask])
 
 
+def _weighted_median_by_sorting(disp, image, mask, radius, gamma):
+    # the definition, written out: sort the window's valid values, the first whose running weight reaches half
+    img = image[:, :, None] if image.ndim == 2 else image
+    h, w = disp.shape
+    out = disp.copy()
+    for y, x in zip(*np.nonzero(mask)):
+        win = (slice(max(0, y - radius), y + radius + 1), slice(max(0, x - radius), x + radius + 1))
+        vals = disp[win].ravel().astype(np.float64)
+        dist = np.abs(img[win].astype(np.float64) - img[y, x]).sum(-1).ravel()
+        ok = ~np.isnan(vals)
+        if ok.any():
+            wts = np.exp(-np.floor(dist[ok]) / gamma)
+            order = np.argsort(vals[ok], kind="stable")
+            out[y, x] = vals[ok][order][np.searchsorted(np.cumsum(wts[order]), 0.5 * wts.sum())]
+    return out
+
+
+def test_weighted_median_hand_values():
+    flat = np.zeros((1, 5), np.float32)  # one colour: every weight is 1
+    disp = np.array([[1.0, 2.0, 3.0, 4.0, np.nan]], np.float32)
+    mask = np.array([[False, False, False, False, True]])
+    assert weighted_median(disp, flat, mask, radius=4)[0, 4] == 2.0  # half of 4 reached at 2 (np.median: 2.5)
+    ties = np.array([[5.0, 9.0, 5.0, 1.0, 0.0]], np.float32)  # 1, 5, 5, 9 (+ 0 itself): weight 2.5 reached at 5
+    assert weighted_median(ties, flat, np.ones((1, 5), bool), radius=4)[0, 4] == 5.0
+    pair = np.array([[7.0, 3.0]], np.float32)  # exactly half at the lower value: the lower one
+    assert np.array_equal(weighted_median(pair, flat[:, :2], np.ones((1, 2), bool), radius=1)[0], [3.0, 3.0])
+    # weights: the pixel's own colour 0 (weight 1) beside colour 10 (weight e^-1 at gamma 10) at the larger values
+    img = np.array([[0.0, 0.0, 0.0, 10.0, 10.0, 10.0, 10.0]], np.float32)
+    disp = np.array([[np.nan, 1.0, 1.0, 4.0, 5.0, 6.0, 7.0]], np.float32)
+    # values 1, 1 (w 1), 4 .. 7 (w e^-1 each): total 2 + 4/e = 3.47, half 1.74, reached at 1 (unweighted: at 4)
+    first = np.zeros((1, 7), bool)
+    first[0, 0] = True
+    assert weighted_median(disp, img, first, radius=6)[0, 0] == 1.0
+    alone = np.array([[np.nan, np.nan]], np.float32)  # no valid value in the window: the pixel keeps its own
+    assert np.isnan(weighted_median(alone, flat[:, :2], np.ones((1, 2), bool), radius=1)).all()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_weighted_median_matches_the_sorting_definition(seed):
+    rng = np.random.default_rng(seed)
+    h, w = int(rng.integers(8, 40)), int(rng.integers(8, 40))
+    levels = 4 if seed % 2 else 10_000  # many ties, or nearly none
+    disp = (rng.integers(0, levels, (h, w)) * 0.25).astype(np.float32)
+    disp[rng.random((h, w)) < 0.3] = np.nan
+    image = rng.uniform(0, 255, (h, w, 3)).astype(np.float32)  # continuous colours: no two sums are equal
+    mask = np.zeros((h, w), bool)
+    mask[: h // 2, : w // 3] = True  # a cluster, the way occlusions come
+    mask |= rng.random((h, w)) < 0.2
+    radius = int(rng.integers(1, 6))
+    out = weighted_median(disp, image, mask, radius=radius, gamma=10.0)
+    assert np.array_equal(out, _weighted_median_by_sorting(disp, image, mask, radius, 10.0), equal_nan=True)
+    assert not np.array_equal(out, disp, equal_nan=True)  # a stub that returns its input fails here
+
+
+@pytest.mark.parametrize("kwargs, match", [({"radius": 0}, "radius"), ({"radius": 2.5}, "radius"),
+                                           ({"gamma": 0.0}, "gamma"), ({"gamma": float("nan")}, "gamma")])
+def test_weighted_median_refuses_bad_settings(kwargs, match):
+    disp = np.zeros((4, 4), np.float32)
+    with pytest.raises(InvalidInputError, match=match):
+        weighted_median(disp, np.zeros((4, 4)), np.ones((4, 4), bool), **kwargs)
+    with pytest.raises(InvalidInputError, match="differ in size"):
+        weighted_median(disp, np.zeros((4, 5)), np.ones((4, 4), bool))
+
+
 def test_plane_disparity():
     planes = np.zeros((2, 3, 3))
     planes[..., 0], planes[..., 1], planes[..., 2] = 1.0, 2.0, 3.0

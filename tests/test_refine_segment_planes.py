@@ -45,6 +45,26 @@ def test_fit_recovers_planes_despite_outliers():
     assert abs(loose[0, 2] - PLANE_A[2]) > 0.5
 
 
+def test_one_fit_is_the_least_squares_plane_of_each_segment():
+    rng = np.random.default_rng(3)
+    labels = rng.integers(0, 5, (H, W)).astype(np.int64)
+    labels[:, :2] = 5  # a thin segment: two columns
+    disp = rng.normal(20.0, 4.0, (H, W))
+    disp[rng.random((H, W)) < 0.3] = np.nan
+    planes, inliers = fit_segment_planes(labels, disp.astype(np.float32), iterations=1)
+    for k in range(6):
+        ok = (labels == k) & np.isfinite(disp)
+        a = np.stack([XX[ok], YY[ok], np.ones(ok.sum())], axis=1)
+        expected = np.linalg.lstsq(a, disp[ok].astype(np.float32).astype(np.float64), rcond=None)[0]
+        np.testing.assert_allclose(planes[k], expected, rtol=1e-5, atol=1e-5)
+        assert inliers[k] == ok.sum()
+    few = labels.copy()
+    few[0, 0] = 6  # a segment of one pixel: no plane
+    planes, inliers = fit_segment_planes(few, disp, iterations=2)
+    assert np.isnan(planes[6]).all() and inliers[6] <= 1
+    assert np.isfinite(planes[:6]).all()
+
+
 def test_fill_extrapolates_the_segment_plane_where_the_row_fill_cannot():
     image, disp = _scene()
     holed = disp.copy()

@@ -47,7 +47,7 @@ def _swap(vals, wts, i, j):
 
 
 @njit(cache=True)
-def _select(vals, wts, n, half):
+def _select(vals, wts, n, half, guess):
     # The smallest value v with sum(w_q : d_q <= v) >= half, by a weighted quickselect: a three-way partition
     # around a pivot p (median of three) gives the weight below p and at p; the answer is p, or lies in the
     # part below (that weight alone reaches half) or above (after adding both). Expected O(n), no sort.
@@ -55,6 +55,8 @@ def _select(vals, wts, n, half):
     while hi - lo > 8:
         a, b, c = vals[lo], vals[(lo + hi) // 2], vals[hi - 1]
         p = max(min(a, b), min(max(a, b), c))
+        if lo == 0 and hi == n and min(a, b, c) <= guess <= max(a, b, c):
+            p = guess  # the first split at the answer of the previous pixel, often the answer here too
         lt, i, gt = lo, lo, hi
         w_lt = 0.0
         w_eq = 0.0
@@ -104,6 +106,7 @@ def _weighted_median(disp, image, ys, xs, radius, wlut, out):
     for b in prange((m + block - 1) // block):
         vals = np.empty(side * side, np.float32)
         wts = np.empty(side * side, np.float64)
+        guess = np.float32(np.nan)
         for k in range(b * block, min(m, (b + 1) * block)):
             y, x = ys[k], xs[k]
             n = 0
@@ -121,7 +124,8 @@ def _weighted_median(disp, image, ys, xs, radius, wlut, out):
                     total += wts[n]
                     n += 1
             if n > 0:
-                out[y, x] = _select(vals, wts, n, 0.5 * total)
+                guess = _select(vals, wts, n, 0.5 * total, guess)
+                out[y, x] = guess
 
 
 def fill_from_planes(disp: np.ndarray, planes: np.ndarray) -> np.ndarray:
