@@ -59,6 +59,17 @@ def run_worker(src: Path, root: Path, scene: str, out: Path) -> dict:
     return {**whole, **parts, "disp": disp}
 
 
+def _scenes(root: Path, wanted: list[str]) -> list[str]:
+    # the MiddEval3-Q scene names under root, or the wanted subset of them; exits with a line on a bad one
+    if not root.is_dir():
+        sys.exit(f"MiddEval3-Q data not found at {root}; pass --data pointing to the shared/data folder")
+    names = sorted(p.name for p in root.iterdir() if (p / "calib.txt").is_file())
+    unknown = sorted(set(wanted) - set(names))
+    if unknown:
+        sys.exit(f"unknown scene(s) {', '.join(unknown)}; the scenes are {', '.join(names)}")
+    return wanted or names
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=Path(os.environ.get("STEREODEPTH_DATA",
@@ -69,14 +80,10 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     root = args.data / "middlebury2014_trainingQ"
-    if args.worker is not None:
+    if args.worker is None:
+        scenes = _scenes(root, [n for n in filter(None, args.scenes.split(","))])
+    else:
         return worker(root, args.worker, args.out)
-    if not root.is_dir():
-        sys.exit(f"MiddEval3-Q data not found at {root}; pass --data pointing to the shared/data folder")
-    names = sorted(p.name for p in root.iterdir() if (p / "calib.txt").is_file())
-    wanted = [n for n in filter(None, args.scenes.split(","))]
-    if sorted(set(wanted) - set(names)):
-        sys.exit(f"unknown scene(s) {', '.join(sorted(set(wanted) - set(names)))}; the scenes are {', '.join(names)}")
     import tempfile
 
     mine = HERE.parent / "src"
@@ -84,7 +91,7 @@ def main() -> None:
     print("| scene | base CPU s | new CPU s | base post | new post | post ratio | base fallback | new fallback "
           "| base bad-2 % | new bad-2 % | identical |\n|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|:-:|", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
-        for i, scene in enumerate(scenes := wanted or names):
+        for i, scene in enumerate(scenes):
             order = [("base", args.base), ("new", mine)][:: 1 if i % 2 == 0 else -1]  # alternate who goes first
             got = {key: run_worker(src, root, scene, Path(tmp) / f"{key}.npy") for key, src in order}
             b, n = got["base"], got["new"]
