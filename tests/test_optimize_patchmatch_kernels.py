@@ -210,3 +210,41 @@ def test_census_tables_give_the_codes_path_costs():
     n = sum(kernels.hamming_columns(v.sign, prm)[1] for v in views)
     assert kernels.with_hamming(views, prm, 48 * 80 * n - 1)[0].hamming.size == 0  # over the budget: no tables
     assert kernels.with_hamming(views, prm, 48 * 80 * n)[0].hamming.shape == (48, 80, n // 2)
+
+
+def test_support_distances_are_the_truncated_l1_colour_distances_of_the_window_samples():
+    rng = np.random.default_rng(4)
+    for image in (rng.uniform(0, 120, (9, 11, 3)).astype(np.float32),
+                  rng.uniform(0, 400, (9, 11, 1)).astype(np.float32)):
+        radius, stride = 3, 2
+        got = kernels.support_distances(image, radius, stride)
+        side = (2 * radius) // stride + 1
+        assert got.shape == (9, 11, side * side)
+        for y, x in ((0, 0), (4, 5), (8, 10), (2, 9)):
+            for iy in range(side):
+                for ix in range(side):
+                    yy, xx = y - radius + iy * stride, x - radius + ix * stride
+                    want = 255
+                    if 0 <= yy < 9 and 0 <= xx < 11:
+                        want = min(int(np.abs(image[y, x] - image[yy, xx]).sum(dtype=np.float32)), 255)
+                    assert got[y, x, iy * side + ix] == want
+    assert (kernels.support_distances(image, 2, 1)[:, :, 12] == 0).all()  # the centre sample of a 5 x 5 window
+
+
+def test_an_absolute_first_step_and_a_larger_last_one_draw_fewer_perturbations():
+    # the perturbations' sizes halve from refine_dz down to min_dz: with min_dz above refine_dz there is no draw
+    left, right, _ = _pair(h=32, w=48)
+    ref, oth = _views(left, right, 3, 1)
+    lut = weight_table(10.0)
+    planes = np.zeros((32, 48, 3))
+    planes[:, :, 2] = 5.0
+    cost = np.empty((32, 48), np.float32)
+    prm = _params(3, 1)._replace(refine_dz=0.5, min_dz=0.6)
+    kernels.score_planes(planes, cost, ref, oth, prm, lut)
+    kept, c_kept = planes.copy(), cost.copy()
+    kernels.refine_planes(kept, c_kept, planes.copy(), ref, oth, prm, lut, 0, np.zeros((32, 48), np.int32), 1)
+    assert np.array_equal(kept, planes)
+    # a first step of 4 px from a plane 4 px off finds better planes at most pixels
+    prm = prm._replace(refine_dz=4.0, min_dz=0.1)
+    kernels.refine_planes(kept, c_kept, planes.copy(), ref, oth, prm, lut, 0, np.zeros((32, 48), np.int32), 1)
+    assert (c_kept < cost).mean() > 0.5

@@ -57,10 +57,25 @@ def test_coarse_to_fine_recovers_the_slanted_plane(levels):
         assert np.median(err) > 0.1 or np.mean(err < 0.5) < 0.95
 
 
+def test_the_fine_levels_cheaper_schedule_still_recovers_the_slanted_plane():
+    # a sparser full-size window (the slanted preset's), a 1 px first step, every second window sample
+    left, right, disp = _slanted_pair(h=64, w=96)
+    kw = dict(radius=4, stride=1, iterations=3, levels=2)
+    for fine in (dict(full_stride=2), dict(fine_dz=1.0), dict(fine_dz=2.0, fine_min_dz=0.2, fine_subsample=2)):
+        res = patchmatch_planes(left, right, 20, 0, **kw, **fine)
+        err = np.abs(res.disparity() - disp)[CORE]
+        assert np.median(err) < 0.1 and np.mean(err < 0.5) > 0.95
+    # the fine pass is what gets there: with min_dz above the first step it only propagates the coarse planes
+    coarse = patchmatch_planes(left, right, 20, 0, **kw, fine_dz=0.5, fine_min_dz=0.6)
+    full = patchmatch_planes(left, right, 20, 0, **kw, fine_dz=1.0)
+    assert np.abs(coarse.disparity() - disp)[CORE].mean() > np.abs(full.disparity() - disp)[CORE].mean()
+
+
 def test_one_level_is_the_single_scale_schedule_bit_for_bit():
     left, right, _ = _slanted_pair(h=32, w=48)
     res = patchmatch_planes(left, right, 20, 0, radius=3, stride=1, iterations=2, seed=3, levels=1,
-                            fine_iterations=3, fine_refine=0.5)  # the fine-level settings do nothing at 1 level
+                            fine_iterations=3, fine_refine=0.5, fine_dz=2.0, fine_min_dz=0.3, fine_subsample=2,
+                            full_stride=3)  # the fine-level settings do nothing at 1 level
     # today's schedule (commit 70cbbfd, before the pyramid) gave these sums on this pair
     assert float(res.left.sum()) == pytest.approx(14607.392181579049, abs=1e-6)
     assert float(res.right.sum()) == pytest.approx(12743.839847537616, abs=1e-6)
@@ -81,6 +96,8 @@ def test_coarse_to_fine_is_deterministic_and_reports_every_pass():
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(levels=0), "levels"), (dict(fine_iterations=-1), "fine_iterations"), (dict(fine_refine=0.0), "fine_refine"),
+    (dict(fine_dz=-1.0), "fine_dz"), (dict(fine_min_dz=0.0), "fine_min_dz"), (dict(full_stride=0), "full_stride"),
+    (dict(fine_subsample=0), "fine_subsample"),
 ])
 def test_bad_pyramid_parameters(kwargs, match):
     left, right, _ = _slanted_pair(h=24, w=40)

@@ -33,7 +33,7 @@ for _method in (
     Method("patchmatch", "stereodepth.optimize.patchmatch_stereo:patchmatch_optimizer", 0.0, returns_volume=False,
            params=("radius", "stride", "iterations", "gamma", "alpha", "tau_colour", "tau_gradient", "max_slope",
                    "ad_weight", "census_weight", "census_window", "refine_decay", "coarse_iterations", "levels",
-                   "fine_iterations", "fine_refine", "seed",
+                   "fine_iterations", "fine_refine", "fine_dz", "fine_min_dz", "fine_subsample", "full_stride", "seed",
                    "left_right_max_diff",
                    "median_radius",
                    "segment_scale", "fallback_preset", "memory_budget"),

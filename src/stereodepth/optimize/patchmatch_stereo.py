@@ -30,8 +30,12 @@ pair is halved ``levels`` - 1 times (:mod:`stereodepth.optimize.patchmatch_pyram
 whole schedule above from random planes, with the disparity range, ``radius`` and ``stride`` divided by its scale;
 each finer level starts from the planes of the level below carried up (same slopes, d_f = a x_f + b y_f + 2 c -
 (a + b) / 2 at pixel centres on integer coordinates), scores them and runs ``fine_iterations`` iterations whose
-refinement starts at ``fine_refine`` times the paper's first perturbation. ``levels=1`` (default) is the
-single-scale schedule, bit for bit.
+refinement starts at ``fine_refine`` times the paper's first perturbation (or, with ``fine_dz`` > 0, at ``fine_dz``
+px of that level's disparity; the normal's step still from ``fine_refine``) and halves down to ``fine_min_dz``.
+The full-size level may sample its window more sparsely (``full_stride``: every ``full_stride``-th pixel, the
+radius rounded to a multiple of it; the coarser levels' windows derived from ``radius`` and ``stride`` as before), and the finer levels may sum every
+``fine_subsample``-th row and column of their sample grid: the full-size level holds most of the pixels, and a
+plane carried up only needs confirming there. ``levels=1`` (default) is the single-scale schedule, bit for bit.
 
 Planes steeper than ``max_slope`` (px of disparity per px) are not considered: with |a| near 1 a window maps onto
 a single column of the other view and matches anything (a degenerate plane the paper's random normals produce).
@@ -78,7 +82,7 @@ images of about 450 x 375; the defaults here keep the colour terms and use a sma
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -141,10 +145,11 @@ NCC_SIGMA_COLOR = 0.1
 
 def _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
                   census_weight, refine_decay, coarse_iterations, cost="support", levels=1, fine_iterations=1,
-                  fine_refine=0.25):
+                  fine_refine=0.25, fine_dz=0.0, fine_min_dz=0.1, fine_subsample=1, full_stride=None):
     if cost not in PLANE_COSTS:
         raise InvalidInputError(f"patchmatch cost must be one of {', '.join(PLANE_COSTS)}, got {cost!r}")
     for name, v in (("radius", radius), ("stride", stride), ("iterations", iterations),
+                    ("fine_subsample", fine_subsample),
                     ("coarse_iterations", coarse_iterations), ("levels", levels), ("fine_iterations", fine_iterations)):
         low = 0 if name in ("iterations", "coarse_iterations", "fine_iterations") else 1
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
@@ -160,6 +165,13 @@ def _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_grad
         raise InvalidInputError(f"patchmatch refine_decay must be in (0, 1], got {refine_decay!r}")
     if not 0 < fine_refine <= 1:
         raise InvalidInputError(f"patchmatch fine_refine must be in (0, 1], got {fine_refine!r}")
+    if not (np.isfinite(fine_dz) and fine_dz >= 0):
+        raise InvalidInputError(f"patchmatch fine_dz must be >= 0 (px; 0: fine_refine's fraction), got {fine_dz!r}")
+    if not (np.isfinite(fine_min_dz) and fine_min_dz > 0):
+        raise InvalidInputError(f"patchmatch fine_min_dz must be > 0 (px), got {fine_min_dz!r}")
+    if full_stride is not None and (isinstance(full_stride, bool) or not isinstance(full_stride, (int, np.integer))
+                                    or full_stride < 1):
+        raise InvalidInputError(f"patchmatch full_stride must be None or an integer >= 1, got {full_stride!r}")
     if not (ad_weight >= 0 and census_weight >= 0 and ad_weight + census_weight > 0):
         raise InvalidInputError(f"patchmatch ad_weight and census_weight must be >= 0 and not both 0, got "
                                 f"{ad_weight!r} and {census_weight!r}")
@@ -171,7 +183,8 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
                       max_slope: float = 0.6, ad_weight: float = 1.0, census_weight: float = 0.1,
                       census_window: tuple[int, int] = (9, 7), refine_decay: float = 1.0,
                       coarse_iterations: int = 0, levels: int = 1, fine_iterations: int = 1,
-                      fine_refine: float = 0.25, seed: int = 0, cost: str = "support",
+                      fine_refine: float = 0.25, fine_dz: float = 0.0, fine_min_dz: float = 0.1,
+                      fine_subsample: int = 1, full_stride: int | None = None, seed: int = 0, cost: str = "support",
                       memory_budget: int | None = None,
                       progress: Callable[[int, int], None] | None = None) -> PatchMatchPlanes:
     """Slanted planes of both views of a rectified pair by PatchMatch Stereo (see the module docstring).
@@ -196,6 +209,14 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
         fine_iterations: iterations at each level above the coarsest (default 1).
         fine_refine: those levels' refinement starts at this fraction of the paper's first perturbation (the
             planes carried up are already close); default 0.25.
+        fine_dz: > 0: those levels' first disparity perturbation in px of the level (the normal's from
+            ``fine_refine``); default 0 (``fine_refine``'s fraction of the range).
+        fine_min_dz: those levels' refinement stops below this disparity perturbation (px); default 0.1.
+        fine_subsample: those levels sum the cost over every ``fine_subsample``-th row and column of the window's
+            sample grid; default 1 (all of it).
+        full_stride: the window stride at full size when ``levels`` > 1 (default None: ``stride``), its radius
+            the multiple of it nearest ``radius`` (14 and 3: radius 15, 11 x 11 samples); the coarser levels'
+            windows follow from ``radius`` and ``stride`` (:func:`~.patchmatch_pyramid.level_window`).
         seed: seed of the random initialisation and refinement.
         cost: "support" (default): m(p, f) of the module docstring; "ncc": 1 - bilateral-weighted NCC of the gray
             views, multi-view PatchMatch's cost for one source (gamma, alpha, the tau, ad/census weights unused).
@@ -206,7 +227,8 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
     validate_pair(left, right)
     max_disparity, min_disparity = validate_disparity_range(max_disparity, min_disparity, left.shape[1])
     _check_params(radius, stride, iterations, gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight,
-                  census_weight, refine_decay, coarse_iterations, cost, levels, fine_iterations, fine_refine)
+                  census_weight, refine_decay, coarse_iterations, cost, levels, fine_iterations, fine_refine,
+                  fine_dz, fine_min_dz, fine_subsample, full_stride)
     h, w = left.shape[:2]
     while levels > 1 and min(h, w) < 2 ** (levels - 1) * MIN_LEVEL_SIDE:
         levels -= 1  # a small pair runs fewer levels
@@ -224,7 +246,7 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
     counter = _Progress(progress, total)
     if levels == 1:
         return _level(left, right, float(min_disparity), float(max_disparity), None, radius, stride, iterations,
-                      coarse_iterations, 1.0, counter, **opts)
+                      coarse_iterations, None, counter, **opts)
     # coarse to fine: the full schedule at the coarsest level, then each finer level from the planes carried up
     pyramid = [(left, right)]
     for _ in range(levels - 1):
@@ -234,14 +256,17 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
         f = 2.0 ** level
         lo, hi = min_disparity / f, max_disparity / f
         r, st = level_window(radius, stride, level)
+        if level == 0 and full_stride is not None:  # a symmetric window: its radius a multiple of the stride
+            r, st = max(1, int(round(radius / full_stride))) * full_stride, full_stride
         im_l, im_r = pyramid[level]
         start = None
         if result is not None:
             shape = im_l.shape[:2]
             start = (upsample_planes(result.left, shape, lo, hi), upsample_planes(result.right, shape, lo, hi))
         top = level == levels - 1
+        fine = None if top else _Fine(fine_refine, fine_dz, fine_min_dz, fine_subsample)
         result = _level(im_l, im_r, lo, hi, start, r, st, iterations if top else fine_iterations,
-                        coarse_iterations if top else 0, 1.0 if top else fine_refine, counter, **opts)
+                        coarse_iterations if top else 0, fine, counter, **opts)
     return result
 
 
@@ -257,10 +282,24 @@ class _Progress:
             self.progress(self.done, self.total)
 
 
-def _level(left, right, d_lo, d_hi, start, radius, stride, iterations, coarse_iterations, refine_scale, counter, *,
+class _Fine(NamedTuple):
+    """The schedule of a level above the coarsest (see :func:`patchmatch_planes`'s ``fine_*`` arguments)."""
+
+    refine: float
+    dz: float
+    min_dz: float
+    subsample: int
+
+
+_COARSEST = _Fine(1.0, 0.0, 0.1, 1)  # the single-scale schedule's refinement
+
+
+def _level(left, right, d_lo, d_hi, start, radius, stride, iterations, coarse_iterations, fine, counter, *,
            gamma, alpha, tau_colour, tau_gradient, max_slope, ad_weight, census_weight, census_window,
            refine_decay, seed, cost, table_budget) -> PatchMatchPlanes:
     # one level's PatchMatch: random planes (start None) or the given (left, right) planes scored, then iterations
+    # (fine: a finer level's schedule, None at the coarsest level)
+    refine_scale, refine_dz, min_dz, fine_sub = _COARSEST if fine is None else fine
     h, w = left.shape[:2]
     views = plane_views(left, right, radius, stride, cost, census_weight if cost == "support" else 0.0,
                         census_window)
@@ -268,7 +307,7 @@ def _level(left, right, d_lo, d_hi, start, radius, stride, iterations, coarse_it
     prm = kernels.KernelParams(float(d_lo), float(d_hi), float(max_slope), int(radius), int(stride),
                                float(alpha), float(tau_colour), float(tau_gradient), float(ad_weight),
                                float(census_weight), int(seed) & 0x7FFFFFFF, 0.1, 1.0,
-                               2 if coarse_iterations > 0 else 1, cost == "ncc")
+                               2 if coarse_iterations > 0 else fine_sub, cost == "ncc")
     views = kernels.with_hamming(views, prm, table_budget)
     if start is None:
         planes = [np.empty((h, w, 3), np.float64) for _ in range(2)]
@@ -288,7 +327,8 @@ def _level(left, right, d_lo, d_hi, start, radius, stride, iterations, coarse_it
     for it in range(iterations):
         back = it % 2 == 1  # the paper alternates the scan order
         step = prm._replace(refine_start=float(refine_scale) * float(refine_decay) ** it,
-                            subsample=2 if it < coarse_iterations else 1)
+                            subsample=2 if it < coarse_iterations else fine_sub,
+                            refine_dz=float(refine_dz) * float(refine_decay) ** it, min_dz=float(min_dz))
         for v in range(2):
             if step.subsample != scored[v]:  # from the coarse grid to the whole window: costs summed again
                 kernels.score_planes(planes[v], costs[v], views[v], views[1 - v], step, lut)
