@@ -538,15 +538,13 @@ _PRESETS["mccnn_fast"] = {
 # segment planes. Settings from benchmarks/slanted.py on the 15 MiddEval3-Q scenes (benchmarks/RESULTS.md). Coarse
 # to fine (issue 25): the 3 iterations run at quarter size (radius 4, stride 1), then 1 iteration at half and at full
 # size from the planes carried up, refined from 1/4 of the first step: 2x fewer CPU s, 12.95 % (was 12.89) with
-# ndisp - 1, 12.83 % (was 13.19) with ndisp; levels=1 is the single-scale schedule. The full-size level samples a
-# 31 x 31 window every 3rd px (full_stride 3: 121 samples instead of 225; the coarser levels as before), chosen
-# on the 15 MiddEval3-Q scenes (benchmarks/RESULTS.md, "`slanted`'s sparser full-size window").
+# ndisp - 1, 12.83 % (was 13.19) with ndisp; levels=1 is the single-scale schedule.
 _PRESETS["slanted"] = {
     "images": {"colour": "rgb"},
     "cost": {"method": "census", "window": [9, 7]},
     "aggregation": {"method": "none"},
     "optimizer": {"method": "patchmatch", "radius": 14, "stride": 2, "iterations": 3, "levels": 3,
-                  "fine_iterations": 1, "fine_refine": 0.25, "full_stride": 3, "ad_weight": 0.0,
+                  "fine_iterations": 1, "fine_refine": 0.25, "ad_weight": 0.0,
                   "census_weight": 1.0, "gamma": 20.0, "left_right_max_diff": 0.15, "segment_scale": 60.0,
                   "median_radius": 8, "fallback_preset": "accurate"},
     "refinement": {"subpixel": "none", "uniqueness_ratio": 0.0, "left_right_check": False, "median_size": 0,

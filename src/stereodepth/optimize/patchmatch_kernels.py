@@ -104,45 +104,24 @@ def uniform(seed, counter):
 @njit(cache=True, parallel=True)
 def support_distances(image, radius, stride):
     """uint8 (H, W, S): min(int(||I_p - I_q||_1), 255) for the S = side^2 window samples q of every pixel p (row
-    by row; 255 where q leaves the image, never read). Each image row is summed per window offset along x (over
-    planar channels, which vectorises) into a (S, W) buffer, then transposed into the pixel-major layout the plane
-    cost reads."""
+    by row; 255 where q leaves the image, never read)."""
     h, w, nch = image.shape
     side = (2 * radius) // stride + 1
-    n = side * side
-    planar = np.empty((nch, h, w), np.float32)
+    out = np.full((h, w, side * side), 255, np.uint8)
     for y in prange(h):
-        for ch in range(nch):
-            for x in range(w):
-                planar[ch, y, x] = image[y, x, ch]
-    out = np.empty((h, w, n), np.uint8)
-    for y in prange(h):
-        buf = np.full((n, w), 255, np.uint8)
-        for iy in range(side):
-            yy = y - radius + iy * stride
-            if yy < 0 or yy >= h:
-                continue
-            for ix in range(side):
-                dx = ix * stride - radius
-                row = buf[iy * side + ix]
-                x0, x1 = max(0, -dx), min(w, w - dx)
-                if nch == 3:
-                    r0, r1, r2 = planar[0, y], planar[1, y], planar[2, y]
-                    o0, o1, o2 = planar[0, yy], planar[1, yy], planar[2, yy]
-                    for x in range(x0, x1):
-                        dist = np.float32(0.0) + abs(r0[x] - o0[x + dx])
-                        dist = dist + abs(r1[x] - o1[x + dx])
-                        dist = dist + abs(r2[x] - o2[x + dx])
-                        row[x] = np.uint8(np.int32(min(dist, np.float32(255.0))))
-                else:
-                    for x in range(x0, x1):
-                        dist = np.float32(0.0)
-                        for ch in range(nch):
-                            dist += abs(planar[ch, y, x] - planar[ch, yy, x + dx])
-                        row[x] = np.uint8(np.int32(min(dist, np.float32(255.0))))
         for x in range(w):
-            for k in range(n):
-                out[y, x, k] = buf[k, x]
+            for iy in range(side):
+                yy = y - radius + iy * stride
+                if yy < 0 or yy >= h:
+                    continue
+                for ix in range(side):
+                    xx = x - radius + ix * stride
+                    if xx < 0 or xx >= w:
+                        continue
+                    dist = np.float32(0.0)
+                    for ch in range(nch):
+                        dist += abs(image[y, x, ch] - image[yy, xx, ch])
+                    out[y, x, iy * side + ix] = min(int(dist), 255)
     return out
 
 
@@ -425,4 +404,3 @@ def refine_planes(planes, cost, other_planes, ref, oth, prm, lut, iteration, cha
                 planes[y, x, 0], planes[y, x, 1], planes[y, x, 2] = ba, bb, bc
                 cost[y, x] = best
                 changed[y, x] = pass_id
-

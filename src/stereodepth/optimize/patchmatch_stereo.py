@@ -33,9 +33,10 @@ each finer level starts from the planes of the level below carried up (same slop
 refinement starts at ``fine_refine`` times the paper's first perturbation (or, with ``fine_dz`` > 0, at ``fine_dz``
 px of that level's disparity; the normal's step still from ``fine_refine``) and halves down to ``fine_min_dz``.
 The full-size level may sample its window more sparsely (``full_stride``: every ``full_stride``-th pixel, the
-radius rounded to a multiple of it; the coarser levels' windows derived from ``radius`` and ``stride`` as before), and the finer levels may sum every
-``fine_subsample``-th row and column of their sample grid: the full-size level holds most of the pixels, and a
-plane carried up only needs confirming there. ``levels=1`` (default) is the single-scale schedule, bit for bit.
+radius rounded to a multiple of it; the coarser levels' windows derived from ``radius`` and ``stride`` as before),
+and the finer levels may sum every ``fine_subsample``-th row and column of their sample grid (the full-size level
+holds most of the pixels). All these are off by default: on MiddEval3-Q and the unseen Middlebury 2001/2003 scenes
+they cost accuracy (benchmarks/RESULTS.md). ``levels=1`` (default) is the single-scale schedule, bit for bit.
 
 Planes steeper than ``max_slope`` (px of disparity per px) are not considered: with |a| near 1 a window maps onto
 a single column of the other view and matches anything (a degenerate plane the paper's random normals produce).
@@ -233,7 +234,8 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
     while levels > 1 and min(h, w) < 2 ** (levels - 1) * MIN_LEVEL_SIDE:
         levels -= 1  # a small pair runs fewer levels
     n_ch = 1 if left.ndim == 2 else min(left.shape[2], 3)
-    samples = ((2 * radius) // stride + 1) ** 2
+    r0, s0 = _full_window(radius, stride, full_stride if levels > 1 else None)
+    samples = ((2 * r0) // s0 + 1) ** 2
     # per view: image, then gradient, census codes and support distances, or gray, weights and their statistics
     per_view = 4 * n_ch + (8 + samples if cost == "support" else 16 + 4 * samples)
     per_pixel = 2 * per_view + 2 * 48
@@ -256,8 +258,8 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
         f = 2.0 ** level
         lo, hi = min_disparity / f, max_disparity / f
         r, st = level_window(radius, stride, level)
-        if level == 0 and full_stride is not None:  # a symmetric window: its radius a multiple of the stride
-            r, st = max(1, int(round(radius / full_stride))) * full_stride, full_stride
+        if level == 0:
+            r, st = _full_window(radius, stride, full_stride)
         im_l, im_r = pyramid[level]
         start = None
         if result is not None:
@@ -268,6 +270,13 @@ def patchmatch_planes(left: np.ndarray, right: np.ndarray, max_disparity: int, m
         result = _level(im_l, im_r, lo, hi, start, r, st, iterations if top else fine_iterations,
                         coarse_iterations if top else 0, fine, counter, **opts)
     return result
+
+
+def _full_window(radius, stride, full_stride):
+    # (radius, stride) at full size: with full_stride, a symmetric window whose radius is a multiple of it
+    if full_stride is None:
+        return radius, stride
+    return max(1, int(round(radius / full_stride))) * full_stride, full_stride
 
 
 class _Progress:
