@@ -61,6 +61,7 @@ class KernelParams(NamedTuple):
     refine_start: float  # the first perturbation of the disparity, as a fraction of (d_hi - d_lo) / 2
     subsample: int  # sum every subsample-th window row and column of the stride grid (1: the whole window)
     ncc: bool = False  # the cost: 1 - weighted NCC of the gray views (ViewArrays.gray ...) instead of rho
+    refine_dz: float = 0.0  # the first perturbation of the disparity in px (0: refine_start's fraction instead)
 
 
 _NONE2 = np.zeros((0, 0), np.float32)
@@ -374,7 +375,7 @@ def refine_planes(planes, cost, other_planes, ref, oth, prm, lut, iteration, cha
                         if m < best:
                             best, ba, bb, bc = m, a, b, c
             # plane refinement: random perturbations of shrinking size
-            dz = prm.refine_start * 0.5 * (prm.d_hi - prm.d_lo)
+            dz = prm.refine_dz if prm.refine_dz > 0 else prm.refine_start * 0.5 * (prm.d_hi - prm.d_lo)
             dn = prm.refine_start
             base = ((((y * w + x) * 2 + ref.index) * 64 + iteration) * 64 + 1) * 4 * 64
             draw = 0
